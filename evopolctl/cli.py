@@ -1,0 +1,56 @@
+"""The ``evopolctl`` command line: a thin layer that parses, calls the library, and prints.
+
+Exit codes: 0 ok, 1 runtime failure, 2 bad input (config, arguments, database),
+130 interrupted.
+"""
+
+from __future__ import annotations
+
+import sys
+
+import typer
+
+from evopolctl.commands import gait, sim
+from evopolctl.commands.common import err
+from evopolctl.errors import BadInput, EvopolError
+
+app = typer.Typer(
+    name="evopolctl",
+    help="Policy search with evolving spline parametrizations, ZMP walking and energy minimisation on COMAN.",
+    no_args_is_help=True,
+    pretty_exceptions_enable=False,
+    add_completion=False,
+)
+app.add_typer(gait.app, name="gait")
+app.add_typer(sim.app, name="sim")
+
+
+def main(argv: list[str] | None = None) -> None:
+    """Console entry point: runs the app and maps the project's errors to exit codes."""
+    try:
+        app(args=argv, standalone_mode=False)
+    except BadInput as exc:
+        err.print(f"[red]error:[/red] {exc}", highlight=False)
+        sys.exit(2)
+    except EvopolError as exc:
+        err.print(f"[red]failed:[/red] {exc}", highlight=False)
+        sys.exit(1)
+    except KeyboardInterrupt:
+        err.print("interrupted")
+        sys.exit(130)
+    except typer.Exit as exc:
+        sys.exit(exc.exit_code)
+    except typer.Abort:
+        err.print("aborted")
+        sys.exit(130)
+    except Exception as exc:  # click's usage errors carry their own exit code (2)
+        import click
+
+        if isinstance(exc, click.ClickException):
+            exc.show()
+            sys.exit(exc.exit_code)
+        raise
+
+
+if __name__ == "__main__":
+    main()

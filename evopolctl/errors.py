@@ -1,0 +1,49 @@
+"""The project's exceptions: every failure a user can cause or meet has one of these types.
+
+The CLI maps them to exit codes: ``BadInput`` (and its subclasses) to 2, any other
+``EvopolError`` to 1.
+"""
+
+
+class EvopolError(Exception):
+    """Base of every error evopolctl raises on purpose."""
+
+
+class BadInput(EvopolError):
+    """Input a user can fix: a config field, an argument, a database path (exit code 2)."""
+
+
+class ConfigError(BadInput):
+    """An experiment file that does not validate; the message names the field."""
+
+
+class StoreError(EvopolError):
+    """The rollout store failed (I/O, integrity)."""
+
+
+class StoreInputError(StoreError, BadInput):
+    """The store cannot be used as given: not a database, another schema version, unknown run."""
+
+
+class RunNotFound(StoreInputError):
+    """No run with the given id or name."""
+
+
+class SchemaVersionError(StoreInputError):
+    """The database was written by another schema version; ``evopolctl db upgrade`` migrates it."""
+
+
+class ResumeRefused(BadInput):
+    """A run cannot be resumed as asked (finished, or its experiment file changed)."""
+
+
+class GaitError(BadInput):
+    """A gait cannot be planned from the given parameters (ZMP system, IK reach, joint limits)."""
+
+
+class RolloutAborted(EvopolError):
+    """A rollout ended early (fall, limit, fault); the store keeps it with the reason."""
+
+    def __init__(self, reason: str):
+        super().__init__(reason)
+        self.reason = reason
