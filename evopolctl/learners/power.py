@@ -1,0 +1,244 @@
+"""PoWER (Kober and Peters) with an evolving spline parametrization, in ask/tell form.
+
+The learner holds a mean policy of D splines with K knots each (an array of shape (D, K)),
+a per-knot exploration variance of the same shape, and the ``sigma`` best rollouts so far
+(the importance-sampled set, "elite" here) at the current resolution. One iteration is one
+rollout, as in the paper and its reference code. A run of ``n_iter`` iterations has
+``n_iter + 1`` rollouts: rollout 0 executes the initial policy without noise (the baseline),
+rollouts 1 .. n_iter - 1 explore, and rollout ``n_iter`` re-executes the best one so far.
+
+1. ``ask()``: theta = clip(mean + N(0, variance), 0, 1), or the noiseless policy above.
+2. ``tell(reward)``: the rollout joins the elite if it is among the ``sigma`` best; then
+   mean <- mean + sum_j R_j (theta_j - mean) / sum_j R_j over the elite, and
+   variance <- decay * variance (so rollout i explores with variance_0 * decay^i).
+3. ``grow(L)``: Algorithm 1 on the mean, the variance profile and ONLY the elite's
+   parameters. This is exact: rewards never change, so a rollout that has left the top
+   ``sigma`` can never re-enter it, and re-parametrizing it would be wasted work.
+
+Each rollout's noise is drawn from its own stream, ``SeedSequence(seed, spawn_key=(index,))``,
+so the noise of rollout ``i`` does not depend on how many processes ran the others, nor on
+when the learner was stopped and resumed. The whole state is plain data (:meth:`state`),
+stored with each rollout.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from evopolctl.errors import EvopolError
+from evopolctl.policy import SplinePolicy, evolve, knot_positions
+
+
+#: Iterations of best-reward history kept in the state (bounds the plateau schedule's patience).
+HISTORY = 64
+
+
+def exploration_noise(seed: int, index: int, shape: tuple[int, ...]) -> np.ndarray:
+    """Standard normal noise of rollout ``index`` of a run with ``seed``, shape ``shape``."""
+    rng = np.random.default_rng(np.random.SeedSequence(seed, spawn_key=(index,)))
+    return rng.standard_normal(shape)
+
+
+@dataclass(frozen=True)
+class EliteEntry:
+    """A rollout in the importance-sampled set: its index, reward and parameters (D, K)."""
+
+    index: int
+    reward: float
+    params: np.ndarray
+
+
+@dataclass(frozen=True)
+class Candidate:
+    """What ``ask`` hands out: the parameters to execute, as splines and as an array."""
+
+    index: int
+    iteration: int
+    params: np.ndarray  # (D, K), in [0, 1]
+    policies: tuple[SplinePolicy, ...]
+    noiseless: bool
+    n_clipped: int
+
+    @property
+    def resolution(self) -> int:
+        return int(self.params.shape[1])
+
+
+@dataclass(frozen=True)
+class Regrowth:
+    """One re-parametrized elite entry (for the store's reparametrizations table)."""
+
+    rollout_index: int
+    resolution: int
+    params: np.ndarray
+    error: float
+
+
+class PoWER:
+    """PoWER learner over D spline policies.
+
+    Parameters
+    ----------
+    seed : int
+        Seed of the run; rollout ``i`` explores with ``exploration_noise(seed, i, ...)``.
+    n_iter : int
+        Iterations; the run has ``n_iter + 1`` rollouts (initial, explorations, best).
+    sigma : int
+        Size of the importance-sampled set.
+    variance, decay : float
+        Initial per-knot exploration variance and its multiplier per iteration.
+    initial : float or array (D, K)
+        Initial mean policy values.
+    n_knots : int
+        Initial resolution K.
+    dims : int
+        Number of splines D (1 for a curve, 2 for a planar path).
+    cyclic : bool
+        Periodic splines (first knot = last knot).
+    """
+
+    def __init__(self, *, seed: int, n_iter: int, sigma: int, variance: float, decay: float,
+                 initial: float | np.ndarray, n_knots: int, dims: int = 1, cyclic: bool = False):
+        if sigma < 1:
+            raise EvopolError(f"sigma must be at least 1, got {sigma}")
+        self.seed = int(seed)
+        self.n_iter = int(n_iter)
+        self.sigma = int(sigma)
+        self.decay = float(decay)
+        self.cyclic = bool(cyclic)
+        self.mean = self._tie(np.broadcast_to(np.asarray(initial, dtype=float), (dims, n_knots)).copy())
+        self.variance = np.full((dims, n_knots), float(variance))
+        self.elite: list[EliteEntry] = []
+        self.n_told = 0
+        self.best_history: list[float] = []  # best reward after each of the last HISTORY iterations
+        self.last_grown = 0  # iteration after which the resolution last grew
+        self._pending: Candidate | None = None
+
+    # -- ask / tell ---------------------------------------------------------------------
+
+    @property
+    def resolution(self) -> int:
+        return int(self.mean.shape[1])
+
+    @property
+    def dims(self) -> int:
+        return int(self.mean.shape[0])
+
+    @property
+    def n_rollouts(self) -> int:
+        """Rollouts in the whole run."""
+        return self.n_iter + 1
+
+    @property
+    def done(self) -> bool:
+        return self.n_told >= self.n_rollouts
+
+    @property
+    def best(self) -> EliteEntry | None:
+        return self.elite[0] if self.elite else None
+
+    def ask(self) -> Candidate:
+        """The next rollout to execute. Asking twice without a tell returns the same one."""
+        if self.done:
+            raise EvopolError("the run is complete: no rollout left to ask for")
+        if self._pending is not None:
+            return self._pending
+        index = self.n_told
+        noiseless = index in (0, self.n_iter)
+        if index == 0:
+            raw = self.mean
+        elif index == self.n_iter:
+            raw = self.best.params
+        else:
+            raw = self.mean + exploration_noise(self.seed, index, self.mean.shape) * np.sqrt(self.variance)
+        n_clipped = int(np.count_nonzero((raw < 0.0) | (raw > 1.0)))
+        params = self._tie(np.clip(raw, 0.0, 1.0))
+        policies = tuple(SplinePolicy(row, self.cyclic) for row in params)
+        self._pending = Candidate(index, min(index, self.n_iter - 1) + 1, params, policies, noiseless, n_clipped)
+        return self._pending
+
+    def tell(self, candidate: Candidate, reward: float) -> None:
+        """Take the reward of ``candidate`` (which must be the pending ask) and update."""
+        if self._pending is None or candidate.index != self._pending.index:
+            raise EvopolError("tell() must answer the last ask()")
+        if not (math.isfinite(reward) and reward > 0.0):
+            raise EvopolError(f"PoWER needs positive rewards; rollout {candidate.index} returned {reward!r}")
+        self._pending = None
+        self.n_told += 1
+        self._admit(EliteEntry(candidate.index, float(reward), candidate.params))
+        self.best_history = (self.best_history + [self.best.reward])[-HISTORY:]
+        weights = np.array([e.reward for e in self.elite])
+        deltas = np.stack([e.params for e in self.elite]) - self.mean
+        self.mean = self._tie(self.mean + np.tensordot(weights, deltas, axes=1) / weights.sum())
+        self.variance = self.variance * self.decay
+
+    def _admit(self, entry: EliteEntry) -> None:
+        # Stable: among equal rewards the earlier rollout ranks first.
+        elite = self.elite + [entry]
+        elite.sort(key=lambda e: (-e.reward, e.index))
+        self.elite = elite[: self.sigma]
+
+    # -- evolving parametrization -------------------------------------------------------
+
+    def grow(self, n_knots: int) -> list[Regrowth]:
+        """Re-parametrize the mean, the variance and the elite to ``n_knots`` knots."""
+        if n_knots <= self.resolution:
+            return []
+        # The variance is a per-knot profile, not a curve: carry it over by linear interpolation.
+        old_x, new_x = knot_positions(self.resolution), knot_positions(n_knots)
+        self.mean = self._evolve_rows(self.mean, n_knots)[0]
+        self.variance = np.stack([np.interp(new_x, old_x, row) for row in self.variance])
+        regrown = []
+        elite = []
+        for e in self.elite:
+            params, error = self._evolve_rows(e.params, n_knots)
+            elite.append(EliteEntry(e.index, e.reward, params))
+            regrown.append(Regrowth(e.index, n_knots, params, error))
+        self.elite = elite
+        self.last_grown = self.n_told
+        return regrown
+
+    def _evolve_rows(self, params: np.ndarray, n_knots: int) -> tuple[np.ndarray, float]:
+        rows, errors = zip(*(evolve(SplinePolicy(row, self.cyclic), n_knots) for row in params))
+        return np.stack([p.values for p in rows]), float(max(errors))
+
+    def _tie(self, params: np.ndarray) -> np.ndarray:
+        if self.cyclic:
+            params[:, -1] = params[:, 0]
+        return params
+
+    # -- state --------------------------------------------------------------------------
+
+    def state(self) -> dict:
+        """Everything needed to continue exactly, as JSON-ready data."""
+        return {
+            "algorithm": "power",
+            "seed": self.seed,
+            "n_iter": self.n_iter,
+            "sigma": self.sigma,
+            "decay": self.decay,
+            "cyclic": self.cyclic,
+            "mean": self.mean.tolist(),
+            "variance": self.variance.tolist(),
+            "elite": [{"index": e.index, "reward": e.reward, "params": e.params.tolist()} for e in self.elite],
+            "n_told": self.n_told,
+            "best_history": self.best_history,
+            "last_grown": self.last_grown,
+        }
+
+    @classmethod
+    def from_state(cls, state: dict) -> "PoWER":
+        """Rebuild a learner from :meth:`state` output."""
+        mean = np.array(state["mean"], dtype=float)
+        self = cls(seed=state["seed"], n_iter=state["n_iter"], sigma=state["sigma"], variance=0.0,
+                   decay=state["decay"], initial=mean, n_knots=mean.shape[1], dims=mean.shape[0],
+                   cyclic=state["cyclic"])
+        self.variance = np.array(state["variance"], dtype=float)
+        self.elite = [EliteEntry(e["index"], e["reward"], np.array(e["params"], dtype=float)) for e in state["elite"]]
+        self.n_told = state["n_told"]
+        self.best_history = list(state["best_history"])
+        self.last_grown = state["last_grown"]
+        return self
