@@ -1,0 +1,130 @@
+"""Gait parameters: one self-contained pydantic model, also the ``[gait]`` table of experiment files.
+
+Defaults reproduce the paper's Table 1 timing; the geometric numbers are ours and docs/gait.md
+says why each was chosen. Lengths in metres, times in seconds, angles in radians.
+"""
+
+from __future__ import annotations
+
+import tomllib
+from pathlib import Path
+from typing import Any
+
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
+
+from evopolctl.coman import GEOMETRY
+from evopolctl.errors import ConfigError
+
+
+class GaitParams(BaseModel):
+    """Everything the walking pattern generator needs besides the CoM-height policy."""
+
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+    # Table 1 durations. The walking phases 5..10 share two durations (single, double support)
+    # so that one walk cycle is the same wherever it starts; the end of the walk is ours.
+    wait_1: float = Field(1.0, ge=0.0, description="Table 1 phase 1: standing still, s.")
+    initialization: float = Field(1.0, ge=0.0, description="Phase 2: CoM from initial_height to nominal_height, s.")
+    wait_2: float = Field(5.0, ge=0.0, description="Phase 3: standing at the nominal height, s.")
+    transfer: float = Field(0.6, gt=0.0, description="Phase 4: ZMP from between the feet to the right foot, s.")
+    single_support: float = Field(0.5, gt=0.0, description="Phases 5, 7, 9 (and the stopping step), s.")
+    double_support: float = Field(0.15, gt=0.0, description="Phases 6, 8, 10, s.")
+    stop_transfer: float = Field(0.6, gt=0.0, description="Final double support: ZMP back between the feet, s.")
+    wait_end: float = Field(1.0, ge=0.0, description="Final wait, standing, s.")
+    n_cycles: int = Field(4, ge=1, le=100, description="Walk cycles (phases 7..10 repeated), all measured.")
+
+    # Footsteps.
+    step_length: float = Field(0.045, ge=0.0, le=0.15, description="Forward distance between successive footholds of the two feet, m.")
+    step_width: float = Field(round(2 * GEOMETRY.hip_y, 4), ge=GEOMETRY.foot_width + 0.01, le=0.30,
+                              description="Lateral distance between the ankle centres, m.")
+    swing_clearance: float = Field(0.025, gt=0.0, le=0.10, description="Peak height of the swing sole above the ground, m.")
+    zmp_offset_x: float = Field(0.0, ge=-0.05, le=0.10, description="ZMP reference ahead of the stance ankle, m.")
+    zmp_offset_y: float = Field(0.0, ge=0.0, le=0.04, description="ZMP reference inward of the stance ankle, m.")
+
+    # Vertical CoM (heights of the CoM above the ground).
+    height_min: float = Field(0.27, gt=0.0, description="CoM height for policy value 0, m.")
+    height_max: float = Field(0.34, gt=0.0, description="CoM height for policy value 1, m.")
+    nominal_height: float = Field(0.305, gt=0.0, description="Standing height and constant-policy baseline, m.")
+    initial_height: float | None = Field(None, gt=0.0, description="CoM height during wait 1 [default: height_max], m.")
+    waist_above_com: float = Field(0.14, ge=0.0, le=0.40, description="Waist origin above the CoM (constant offset), m.")
+
+    # Sampling and inverse kinematics.
+    dt: float = Field(0.001, gt=0.0, le=0.01, description="Sample step of the pattern (and of the IK), s.")
+    knee_min: float = Field(0.1, ge=0.0, le=1.0, description="Least knee flexion the IK accepts (never straight), rad.")
+
+    @model_validator(mode="after")
+    def _heights_ordered(self) -> "GaitParams":
+        if not self.height_min < self.height_max:
+            raise ValueError(f"height_min ({self.height_min}) must be below height_max ({self.height_max})")
+        if not self.height_min <= self.nominal_height <= self.height_max:
+            raise ValueError(f"nominal_height ({self.nominal_height}) must lie in [height_min, height_max]")
+        return self
+
+    @property
+    def cycle_duration(self) -> float:
+        """One walk cycle: left single + double + right single + double, s (1.30 s in Table 1)."""
+        return 2.0 * (self.single_support + self.double_support)
+
+    @property
+    def stride(self) -> float:
+        """Distance the robot advances per walk cycle (two steps), m."""
+        return 2.0 * self.step_length
+
+    @property
+    def walking_speed(self) -> float:
+        """Mean forward speed over the walk cycles, m/s (the same for every CoM policy)."""
+        return self.stride / self.cycle_duration
+
+    @property
+    def start_height(self) -> float:
+        """CoM height during wait 1, m."""
+        return self.height_max if self.initial_height is None else self.initial_height
+
+    @property
+    def nominal_value(self) -> float:
+        """Policy value in [0, 1] that maps to ``nominal_height`` (the learner's initial policy)."""
+        return (self.nominal_height - self.height_min) / (self.height_max - self.height_min)
+
+    def height_from_value(self, value):
+        """Map policy values in [0, 1] to CoM heights, m (linear; works on arrays)."""
+        return self.height_min + (self.height_max - self.height_min) * value
+
+
+def gait_params_from_mapping(doc: dict[str, Any], prefix: str = "") -> GaitParams:
+    """Validate a gait table; a ValidationError becomes a ConfigError naming each bad field.
+
+    Parameters
+    ----------
+    doc : dict
+        The table's keys and values.
+    prefix : str
+        Put before field names in messages (``"gait."`` for an experiment file's table).
+    """
+    try:
+        return GaitParams.model_validate(doc)
+    except ValidationError as exc:
+        fields = "; ".join(f"{prefix}{'.'.join(str(p) for p in e['loc']) or '(table)'}: {e['msg']}"
+                           for e in exc.errors())
+        raise ConfigError(f"invalid gait parameters: {fields}") from exc
+
+
+def load_gait_params(path: str | Path) -> GaitParams:
+    """Read gait parameters from a TOML file: an experiment file's ``[gait]`` table, or a bare table.
+
+    Raises
+    ------
+    ConfigError
+        The file cannot be read or parsed, or a field does not validate (the message names it).
+    """
+    p = Path(path)
+    try:
+        doc = tomllib.loads(p.read_text(encoding="utf-8"))
+    except OSError as exc:
+        raise ConfigError(f"{p}: cannot read: {exc.strerror or exc}") from exc
+    except tomllib.TOMLDecodeError as exc:
+        raise ConfigError(f"{p}: not valid TOML: {exc}") from exc
+    table, prefix = (doc["gait"], "gait.") if isinstance(doc.get("gait"), dict) else (doc, "")
+    try:
+        return gait_params_from_mapping(table, prefix)
+    except ConfigError as exc:
+        raise ConfigError(f"{p}: {exc}") from exc.__cause__
