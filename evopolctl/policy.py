@@ -102,8 +102,26 @@ class SplinePolicy:
         return hash((self.cyclic, self.values.tobytes()))
 
 
-#: Dense grid on which a refit's error is measured (points per knot interval of the finer spline).
-_ERROR_SAMPLES_PER_INTERVAL = 32
+def max_abs_difference(a: SplinePolicy, b: SplinePolicy) -> float:
+    """Largest |a(t) - b(t)| over [0, 1], exactly (up to rounding).
+
+    On each interval between the union of both splines' knots the difference is one cubic;
+    its extremes lie at the interval's ends or where its derivative (a quadratic) vanishes.
+    """
+    edges = np.union1d(knot_positions(a.n_knots), knot_positions(b.n_knots))
+    lo, hi = edges[:-1], edges[1:]
+    nodes = np.array([0.0, 1 / 3, 2 / 3, 1.0])
+    t = lo[:, None] + (hi - lo)[:, None] * nodes  # (m, 4)
+    d = a(t) - b(t)
+    # Cubic in the local coordinate u in [0, 1] through the 4 nodes, highest power first.
+    coeffs = np.linalg.solve(np.vander(nodes, 4), d.T).T  # (m, 4)
+    best = float(np.max(np.abs(d)))
+    for (c3, c2, c1, _), a_, w in zip(coeffs, lo, hi - lo):
+        for u in np.roots([3 * c3, 2 * c2, c1]) if abs(c3) + abs(c2) > 0 else ():
+            if np.isreal(u) and 0.0 < u.real < 1.0:
+                tt = a_ + w * u.real
+                best = max(best, float(abs(a(tt) - b(tt))))
+    return best
 
 
 def evolve(policy: SplinePolicy, n_knots: int) -> tuple[SplinePolicy, float]:
@@ -117,15 +135,12 @@ def evolve(policy: SplinePolicy, n_knots: int) -> tuple[SplinePolicy, float]:
     new : SplinePolicy
         The policy at the new resolution.
     error : float
-        Largest absolute difference between the old and the new curve on a dense grid of
-        [0, 1] (32 points per new knot interval, knots included). Zero up to rounding for
-        K -> 2K - 1 with not-a-knot splines.
+        Largest absolute difference between the old and the new curve over [0, 1]
+        (:func:`max_abs_difference`). Zero up to rounding for K -> 2K - 1.
     """
     if n_knots < policy.n_knots:
         raise BadInput(f"evolve only grows a policy: {policy.n_knots} -> {n_knots} knots")
     if n_knots == policy.n_knots:
         return policy, 0.0
     new = SplinePolicy(policy(knot_positions(n_knots)), policy.cyclic)
-    grid = np.linspace(0.0, 1.0, (n_knots - 1) * _ERROR_SAMPLES_PER_INTERVAL + 1)
-    error = float(np.max(np.abs(new(grid) - policy(grid))))
-    return new, error
+    return new, max_abs_difference(new, policy)
