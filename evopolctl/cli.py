@@ -10,7 +10,7 @@ import sys
 
 import typer
 
-from evopolctl.commands import gait, sim
+from evopolctl.commands import admin, gait, inspect, learning, report, sim
 from evopolctl.commands.common import err
 from evopolctl.errors import BadInput, EvopolError
 
@@ -21,6 +21,10 @@ app = typer.Typer(
     pretty_exceptions_enable=False,
     add_completion=False,
 )
+learning.register(app)
+report.register(app)
+inspect.register(app)
+admin.register(app)
 app.add_typer(gait.app, name="gait")
 app.add_typer(sim.app, name="sim")
 

@@ -97,7 +97,7 @@ TaskParams = Annotated[FunctionTaskParams | ObstacleTaskParams, Field(discrimina
 class Experiment(_Strict):
     """One experiment file."""
 
-    name: str | None = Field(None, description="Default run name prefix.")
+    name: str | None = Field(None, description="Name of the experiment (prefix of `compare` groups).")
     seed: int = Field(0, ge=0, description="Seed of the run when `learn --seed` is not given.")
     learner: LearnerParams = LearnerParams()
     schedule: ScheduleParams = ScheduleParams()

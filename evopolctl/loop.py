@@ -60,8 +60,6 @@ def start_run(store: RolloutStore, experiment: Experiment, *, seed: int | None =
               source: str | None = None, group: str | None = None, variant: str | None = None) -> RunInfo:
     """Create a run in the store (nothing is executed yet)."""
     seed = experiment.seed if seed is None else seed
-    if name is None and experiment.name:
-        name = f"{experiment.name}-{int(time.time() * 1000)}-s{seed}"
     return store.create_run(name=name, task=experiment.task.kind, config=run_config(
         experiment, source=source, group=group, variant=variant), config_hash=experiment.config_hash(), seed=seed)
 

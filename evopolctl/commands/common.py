@@ -48,3 +48,30 @@ def parse_knots(text: str | None) -> list[float] | None:
         return [float(v) for v in text.split(",") if v.strip()]
     except ValueError as exc:
         raise BadInput(f"--knots: {exc}") from exc
+
+
+def run_doc(run) -> dict:
+    """A run as the JSON of ``runs show`` (and ``learn``/``resume``)."""
+    return {
+        "run_id": run.run_id, "name": run.name, "task": run.task, "status": run.status.value,
+        "n_rollouts": run.n_rollouts, "best_reward": run.best_reward, "best_rollout": run.best_rollout,
+        "resolution": run.resolution, "seed": run.seed, "config_hash": run.config_hash,
+        "group": run.config.get("group"), "variant": run.config.get("variant"),
+        "source": run.config.get("source"), "code_version": run.code_version, "host": run.host,
+        "created_at": run.created_at, "updated_at": run.updated_at,
+    }
+
+
+def rollout_doc(r) -> dict:
+    """A rollout as the JSON of ``rollouts list`` / ``rollouts show``."""
+    return {
+        "index": r.index, "iteration": r.iteration, "resolution": r.resolution, "reward": r.reward,
+        "status": r.status.value, "reason": r.reason, "energy": r.energy, "executor": r.executor,
+        "duration_s": r.duration_s, "noiseless": r.noiseless, "knots": r.knots.tolist(),
+        "metrics": dict(r.metrics), "traces": list(r.trace_names),
+    }
+
+
+def resume_hint(run_id: int, db: str | None) -> str:
+    """The command that resumes a run, with the same --db."""
+    return f"evopolctl resume {run_id}" + (f" --db {db}" if db else "")

@@ -1,0 +1,117 @@
+"""`learn`, `resume` and `compare`: the commands that execute rollouts."""
+
+from __future__ import annotations
+
+import os
+import sys
+from contextlib import contextmanager
+from pathlib import Path
+from typing import Annotated, Iterator
+
+import typer
+from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn, TimeRemainingColumn
+
+from evopolctl import loop
+from evopolctl.commands.common import DbOpt, JsonOpt, err, print_json, resume_hint, run_doc
+from evopolctl.compare import run_comparison
+from evopolctl.config import load_experiment
+from evopolctl.errors import BadInput
+from evopolctl.store.store import RolloutStore
+
+RolloutsOpt = Annotated[int | None, typer.Option("--rollouts", min=1, help="Stop after this many more rollouts (the run stays resumable).")]
+
+
+@contextmanager
+def progress_bar(total: int, description: str) -> Iterator[Progress]:
+    """A rich progress bar on stderr (hidden when stderr is not a terminal)."""
+    columns = [TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(), TextColumn("{task.fields[info]}"),
+               TimeElapsedColumn(), TimeRemainingColumn()]
+    with Progress(*columns, console=err, transient=False, disable=not err.is_terminal) as bar:
+        bar.add_task(description, total=total, info="")
+        yield bar
+
+
+def _drive(store: RolloutStore, run, max_rollouts: int | None, db: str | None, as_json: bool) -> None:
+    n_total = run.config["experiment"]["learner"]["n_iter"] + 1
+    total = min(n_total - run.n_rollouts, max_rollouts or n_total)
+    try:
+        with progress_bar(total, f"run {run.run_id}") as bar:
+            def tick(ev: loop.RolloutEvent) -> None:
+                bar.update(0, advance=1, info=f"best {ev.best_reward:.4f}  knots {ev.resolution}")
+
+            finished = loop.learn(store, run, max_rollouts=max_rollouts, on_rollout=tick)
+    except KeyboardInterrupt:
+        err.print(f"interrupted: run {run.run_id} is stored and resumable; resume with:\n  {resume_hint(run.run_id, db)}")
+        raise typer.Exit(130)
+    if as_json:
+        print_json(run_doc(finished))
+    else:
+        err.print(f"run {finished.run_id} ({finished.name}): {finished.status.value}, {finished.n_rollouts} rollouts, "
+                  f"best reward {finished.best_reward:.6g} at rollout {finished.best_rollout}, {finished.resolution} knots")
+        if finished.status.value != "finished":
+            err.print(f"continue with: {resume_hint(finished.run_id, db)}")
+
+
+def learn(
+    file: Annotated[Path, typer.Argument(help="Experiment file (TOML).")],
+    seed: Annotated[int | None, typer.Option(min=0, help="Seed of the run [default: the file's seed].")] = None,
+    name: Annotated[str | None, typer.Option(help="Run name (unique in the store).")] = None,
+    rollouts: RolloutsOpt = None,
+    db: DbOpt = None,
+    as_json: JsonOpt = False,
+) -> None:
+    """Start a learning run from an experiment file and execute its rollouts."""
+    experiment = load_experiment(file)
+    with RolloutStore(db) as store:
+        run = loop.start_run(store, experiment, seed=seed, name=name, source=os.path.abspath(file))
+        _drive(store, run, rollouts, db, as_json)
+
+
+def resume(
+    run: Annotated[str, typer.Argument(help="Run id or name.")],
+    rollouts: RolloutsOpt = None,
+    db: DbOpt = None,
+    as_json: JsonOpt = False,
+) -> None:
+    """Continue an interrupted run exactly where its last stored rollout left it."""
+    with RolloutStore(db, create=False) as store:
+        info = store.get_run(run)
+        loop.check_resumable(info)
+        _drive(store, info, rollouts, db, as_json)
+
+
+def compare(
+    file: Annotated[Path, typer.Argument(help="Experiment file (TOML).")],
+    seeds: Annotated[int, typer.Option(min=1, help="Number of seeds per variant.")] = 20,
+    seed_base: Annotated[int, typer.Option(min=0, help="First seed.")] = 0,
+    db: DbOpt = None,
+    as_json: JsonOpt = False,
+) -> None:
+    """Fixed (knots_to knots) vs the file's evolving schedule over many seeds (the paper's Fig. 4, 6)."""
+    experiment = load_experiment(file)
+    n_rollouts = (experiment.learner.n_iter + 1) * seeds * 2
+    with RolloutStore(db) as store, progress_bar(n_rollouts, "compare") as bar:
+        def tick(variant: str, seed: int, ev: loop.RolloutEvent) -> None:
+            bar.update(0, advance=1, info=f"{variant} seed {seed}")
+
+        try:
+            doc = run_comparison(store, experiment, seeds=seeds, seed_base=seed_base,
+                                 source=os.path.abspath(file), on_rollout=tick)
+        except KeyboardInterrupt:
+            err.print("interrupted: the finished runs are stored; the current one can be resumed "
+                      "(see `evopolctl runs list`)")
+            raise typer.Exit(130)
+    if as_json:
+        print_json(doc)
+        return
+    for variant, v in doc["variants"].items():
+        goal = f", goal reached in {100 * v['goal_share']:.0f} %" if "goal_share" in v else ""
+        err.print(f"{variant:9s} final reward {v['final_mean']:.4f} +- {v['final_std']:.4f} "
+                  f"over {len(v['runs'])} seeds (knots {v['final_resolution']}){goal}")
+    err.print(f"group {doc['group']}: `evopolctl report RUN` on any of its runs draws the comparison")
+
+
+def register(app: typer.Typer) -> None:
+    app.command()(learn)
+    app.command()(resume)
+    app.command()(compare)

@@ -1,0 +1,110 @@
+"""The paper's figures for experiments 1 and 2, drawn from the store (matplotlib, Agg).
+
+Each function takes plain data (domain objects, arrays) and an output path; none reads the
+store itself.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+from matplotlib.patches import Rectangle  # noqa: E402
+
+from evopolctl.policy import SplinePolicy  # noqa: E402
+from evopolctl.store.domain import Rollout  # noqa: E402
+from evopolctl.tasks.function import target  # noqa: E402
+from evopolctl.tasks.obstacles import ObstacleTask  # noqa: E402
+
+
+def _policies(r: Rollout, cyclic: bool = False) -> tuple[SplinePolicy, ...]:
+    knots = np.atleast_2d(r.knots)
+    return tuple(SplinePolicy(row, cyclic) for row in knots)
+
+
+def _greens(n: int) -> list:
+    # Dark green for the first rollouts to bright green for the last (the paper's Fig. 2, 3).
+    return [(0.0, 0.3 + 0.7 * i / max(n - 1, 1), 0.0, 0.5) for i in range(n)]
+
+
+def _best(rollouts: list[Rollout]) -> Rollout:
+    return max(rollouts, key=lambda r: (r.reward, -r.index))
+
+
+def function_rollouts(ax, rollouts: list[Rollout], title: str) -> None:
+    """Fig. 3: every rollout's curve, the best in red, the unknown target in black."""
+    t = np.linspace(0.0, 1.0, 201)
+    for r, colour in zip(rollouts, _greens(len(rollouts))):
+        ax.plot(t, _policies(r)[0](t), color=colour, lw=0.8)
+    best = _best(rollouts)
+    ax.plot(t, target(t), color="black", lw=2.5, label="target (eq. 1)")
+    ax.plot(t, _policies(best)[0](t), color="red", lw=2, label=f"best: rollout {best.index}, R = {best.reward:.3f}")
+    ax.set(xlim=(0, 1), ylim=(0, 1), xlabel="t", ylabel="policy output", title=title)
+    ax.legend(loc="lower left", fontsize=8)
+
+
+def obstacle_rollouts(ax, rollouts: list[Rollout], task: ObstacleTask, title: str) -> None:
+    """Fig. 5: every rollout's travelled path, the best in red, the obstacles in blue."""
+    for x0, y0, x1, y1 in task.rects:
+        ax.add_patch(Rectangle((x0, y0), x1 - x0, y1 - y0, color="tab:blue"))
+    for r, colour in zip(rollouts, _greens(len(rollouts))):
+        p = task.trajectory(_policies(r))
+        ax.plot(p[:, 0], p[:, 1], color=colour, lw=0.8)
+    best = _best(rollouts)
+    p = task.trajectory(_policies(best))
+    ax.plot(p[:, 0], p[:, 1], color="red", lw=2, label=f"best: rollout {best.index}, R = {best.reward:.3f}")
+    ax.plot(*task.start, "ko")
+    ax.plot(*task.goal, "k*", ms=12)
+    ax.set(xlim=(0, 1), ylim=(0, 1), aspect="equal", xlabel="x", ylabel="y", title=title)
+    ax.legend(loc="lower right", fontsize=8)
+
+
+def rollouts_figure(path: Path, panels: list[tuple[str, list[Rollout]]], task=None) -> Path:
+    """One panel per (title, rollouts): Fig. 3 (function) or Fig. 5 (obstacles)."""
+    fig, axes = plt.subplots(1, len(panels), figsize=(6 * len(panels), 5), squeeze=False)
+    for ax, (title, rollouts) in zip(axes[0], panels):
+        if isinstance(task, ObstacleTask):
+            obstacle_rollouts(ax, rollouts, task, title)
+        else:
+            function_rollouts(ax, rollouts, title)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+def convergence_figure(path: Path, curves: dict[str, tuple[np.ndarray, np.ndarray]], title: str) -> Path:
+    """Fig. 4 / 6: mean +- std of the reward per rollout over seeds, per variant."""
+    colours = {"evolving": "tab:blue", "fixed": "tab:red"}
+    fig, ax = plt.subplots(figsize=(7, 5))
+    for name, (mean, std) in curves.items():
+        x = np.arange(mean.shape[0])
+        ax.plot(x, mean, color=colours.get(name), lw=2, label=f"{name} knots")
+        ax.errorbar(x[::3], mean[::3], yerr=std[::3], color=colours.get(name), fmt="none", lw=0.8)
+    ax.set(xlabel="number of rollouts", ylabel="return", ylim=(0, 1), xlim=(0, None), title=title)
+    ax.grid(alpha=0.3)
+    ax.legend(loc="lower right")
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+def reward_figure(path: Path, rollouts: list[Rollout], title: str) -> Path:
+    """The run's reward per rollout, with the policy's number of knots."""
+    fig, ax = plt.subplots(figsize=(7, 4))
+    idx = np.array([r.index for r in rollouts])
+    ax.plot(idx, [r.reward for r in rollouts], ".-", color="tab:blue", label="reward")
+    ax.set(xlabel="rollout", ylabel="reward", title=title)
+    ax2 = ax.twinx()
+    ax2.step(idx, [r.resolution for r in rollouts], where="post", color="tab:gray", label="knots")
+    ax2.set_ylabel("knots")
+    fig.legend(loc="lower right")
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
