@@ -1,0 +1,199 @@
+"""Drive references for a planned motion: spring and joint-torque feed-forward.
+
+Position PD alone lets the stance leg sag and the robot falls within seconds
+(../shared/coman-facts.md), so every drive gets
+
+- a motor-side reference q_motor = q_link + tau_link / k on the SEA joints (the spring's static
+  deflection, so the link reaches its reference), and
+- the joint torque of the planned motion from inverse dynamics (``mj_inverse`` without
+  constraints), with the ground reaction split between the feet by the planned ZMP.
+
+The split: the total contact wrench W about a point Q on the segment between the two sole
+points (below the ankles) is found from the free joint's six equations; each supporting foot i
+carries the share a_i of W (force a_i f at its sole point s_i, moment a_i m_Q), with
+sum a_i = 1 and sum a_i s_i = Q (:func:`load_shares`; the stance sole point in single
+support). The shares' sum about Q is W, so the free joint is balanced exactly.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import mujoco
+import numpy as np
+
+from evopolctl.coman import SEA_STIFFNESS, Side
+from evopolctl.errors import GaitError
+from evopolctl.sim import mjcf
+from evopolctl.sim.model import ComanModel
+
+
+@dataclass(frozen=True)
+class DriveReference:
+    """Per-sample references of the 12 drives, joint space, :data:`JOINT_NAMES` order.
+
+    Attributes
+    ----------
+    link_angle, link_speed : ndarray, shape (n, 12)
+        Planned link angles, rad, and their rates, rad/s.
+    motor_angle, motor_speed : ndarray, shape (n, 12)
+        Motor-side reference, rad and rad/s (link reference plus spring deflection on SEAs).
+    motor_torque : ndarray, shape (n, 12)
+        Torque the drive must deliver at the joint, Nm (link torque plus the rotor's inertia).
+    link_torque : ndarray, shape (n, 12)
+        Torque across the joint, Nm (the SEA spring carries it).
+    deflection : ndarray, shape (n, 4)
+        Planned spring deflections of the SEA joints, rad (:data:`SEA_JOINTS` order).
+    qpos : ndarray, shape (n, nq)
+        The planned full configuration (with the planned deflections).
+    """
+
+    link_angle: np.ndarray
+    link_speed: np.ndarray
+    motor_angle: np.ndarray
+    motor_speed: np.ndarray
+    motor_torque: np.ndarray
+    link_torque: np.ndarray
+    deflection: np.ndarray
+    qpos: np.ndarray
+
+
+def _runs(mask: np.ndarray) -> list[tuple[int, int]]:
+    """Half-open index ranges [a, b) where ``mask`` is True."""
+    edges = np.diff(np.concatenate([[0], mask.astype(np.int8), [0]]))
+    return list(zip(np.flatnonzero(edges == 1), np.flatnonzero(edges == -1)))
+
+
+def load_shares(cm: ComanModel, qpos: np.ndarray, contact: np.ndarray, zmp: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Left-foot share of the ground reaction, and the sole points, per sample.
+
+    In single support the stance foot carries everything. In double support the share is the
+    planned ZMP's position along the segment between the two sole points (below the ankles),
+    corrected by a linear-in-time offset so that it meets the neighbouring single supports'
+    shares exactly (a ZMP reference with an offset from the ankle would otherwise make it jump,
+    and a jump in the torque is a kick through the rotor's inertia).
+
+    Parameters
+    ----------
+    cm : ComanModel
+    qpos : ndarray, shape (n, nq)
+    contact : ndarray of bool, shape (n, 2)
+        Planned (left, right) contact.
+    zmp : ndarray, shape (n, 2)
+        Planned ZMP, m.
+
+    Returns
+    -------
+    share_left : ndarray, shape (n,)
+        In [0, 1]; the right foot carries 1 - share_left.
+    soles : ndarray, shape (n, 2, 3)
+        World positions of the (left, right) sole points, m.
+    """
+    m = cm.model
+    d = mujoco.MjData(m)
+    sites = [mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_SITE, mjcf.sole_site(s)) for s in (Side.LEFT, Side.RIGHT)]
+    n = qpos.shape[0]
+    soles = np.empty((n, 2, 3))
+    for i in range(n):
+        d.qpos[:] = qpos[i]
+        mujoco.mj_kinematics(m, d)
+        soles[i] = d.site_xpos[sites]
+    seg = soles[:, 0, :2] - soles[:, 1, :2]
+    u = np.einsum("ij,ij->i", zmp - soles[:, 1, :2], seg) / np.maximum(np.einsum("ij,ij->i", seg, seg), 1e-12)
+    share = contact[:, 0].astype(float)  # single support: 1 on the left foot, 0 on the right
+    for a, b in _runs(contact.all(axis=1)):
+        start = share[a - 1] - u[a] if a > 0 else 0.0
+        end = share[b] - u[b - 1] if b < n else 0.0
+        share[a:b] = u[a:b] + np.linspace(start, end, b - a)
+    return np.clip(share, 0.0, 1.0), soles
+
+
+def _derivatives(x: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray]:
+    v = np.gradient(x, dt, axis=0)
+    return v, np.gradient(v, dt, axis=0)
+
+
+def inverse_dynamics(
+    cm: ComanModel,
+    waist: np.ndarray,
+    links: np.ndarray,
+    contact: np.ndarray,
+    zmp: np.ndarray,
+    dt: float,
+) -> DriveReference:
+    """Drive references that realise a planned motion (see the module docstring).
+
+    Parameters
+    ----------
+    cm : ComanModel
+    waist : ndarray, shape (n, 3)
+        Planned waist origin, m (upright, no yaw).
+    links : ndarray, shape (n, 12)
+        Planned link angles, rad.
+    contact : ndarray of bool, shape (n, 2)
+        Planned (left, right) contact; every sample needs at least one foot down.
+    zmp : ndarray, shape (n, 2)
+        Planned ZMP, m.
+    dt : float
+        Sample step, s.
+
+    Returns
+    -------
+    DriveReference
+    """
+    contact = np.asarray(contact, dtype=bool)
+    if not contact.any(axis=1).all():
+        raise GaitError("contact: every sample needs a foot on the ground")
+    m = cm.model
+    n = links.shape[0]
+    rigid_qpos = cm.qpos_from(waist, links, np.zeros((n, int(cm.sea.sum()))))
+    wv, wa = _derivatives(waist, dt)
+    lv, la = _derivatives(links, dt)
+    qvel = np.zeros((n, m.nv))
+    qacc = np.zeros((n, m.nv))
+    qvel[:, 0:3], qacc[:, 0:3] = wv, wa  # free joint: linear part in the world frame; no rotation
+    qvel[:, cm.motor_dof], qacc[:, cm.motor_dof] = lv, la  # rigid pass: whole motion on the motor side
+
+    share, soles = load_shares(cm, rigid_qpos, contact, zmp)
+    bodies = [mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, mjcf.foot_body(s)) for s in (Side.LEFT, Side.RIGHT)]
+    mi = cm.inverse_model
+    d = mujoco.MjData(mi)
+    jacp = np.zeros((3, m.nv))
+    jacr = np.zeros((3, m.nv))
+    qfrc = np.empty((n, m.nv))
+    for i in range(n):
+        d.qpos[:], d.qvel[:], d.qacc[:] = rigid_qpos[i], qvel[i], qacc[i]
+        mujoco.mj_inverse(mi, d)
+        f = d.qfrc_inverse.copy()
+        a = (share[i], 1.0 - share[i])
+        q_point = a[0] * soles[i, 0] + a[1] * soles[i, 1]
+        mujoco.mj_jac(mi, d, jacp, jacr, q_point, bodies[0])  # root columns do not depend on the body
+        wrench = np.linalg.solve(np.vstack([jacp[:, :6], jacr[:, :6]]).T, f[:6])
+        for k in (0, 1):
+            if a[k] > 0.0:
+                mujoco.mj_jac(mi, d, jacp, jacr, soles[i, k], bodies[k])
+                f -= a[k] * (jacp.T @ wrench[:3] + jacr.T @ wrench[3:])
+        qfrc[i] = f
+
+    link_torque = qfrc[:, cm.motor_dof].copy()
+    # The rigid pass put the rotor's inertia on the SEA joints' link torque; the spring does not carry it.
+    link_torque[:, cm.sea] = qfrc[:, cm.spring_dof[cm.sea]]
+    deflection = -link_torque[:, cm.sea] / SEA_STIFFNESS  # spring torque -k x balances the link torque
+    dv, da = _derivatives(deflection, dt)
+    armature = m.actuator_armature[cm.actuator] * m.actuator_gear[cm.actuator, 0] ** 2  # reflected, kg m^2
+    motor_torque = qfrc[:, cm.motor_dof].copy()
+    motor_torque[:, cm.sea] -= armature[cm.sea] * da  # the rotor follows link minus deflection
+    motor_angle = links.copy()
+    motor_angle[:, cm.sea] -= deflection
+    motor_speed = lv.copy()
+    motor_speed[:, cm.sea] -= dv
+    return DriveReference(
+        link_angle=links,
+        link_speed=lv,
+        motor_angle=motor_angle,
+        motor_speed=motor_speed,
+        motor_torque=motor_torque,
+        link_torque=link_torque,
+        deflection=deflection,
+        qpos=cm.qpos_from(waist, links, deflection),
+    )

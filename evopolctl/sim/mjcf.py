@@ -1,0 +1,293 @@
+"""MJCF of COMAN's compliant lower body, generated from the numbers in :mod:`evopolctl.coman`.
+
+The model is written as text so that every number keeps one home (evopolctl/coman.py) and the
+XML stays readable (``python -m evopolctl.sim.mjcf`` prints it). docs/coman-model.md lists
+each number and its source.
+
+Structure (MuJoCo Menagerie habits: default classes, radians, named everything):
+
+- ``waist`` on a free joint ``root``. The waist's 3 DoF are held rigid (one body, 4.41 kg).
+- Per leg ``{l,r}``: bodies ``hip_motor -> thigh_upper -> thigh_lower -> shank -> foot_motor
+  -> foot``, each entered through one joint of :data:`~evopolctl.coman.LEG_JOINTS`.
+- Rigid joints are one hinge named as in :data:`~evopolctl.coman.JOINT_NAMES`. A series
+  elastic joint (:data:`~evopolctl.coman.SEA_JOINTS`) is two coaxial hinges in one body:
+  ``<name>_motor`` (motor side: limits, friction, driven by the actuator) then
+  ``<name>_spring`` (stiffness 156 Nm/rad, range +-11.25 deg). Link angle = motor + spring.
+- One ``dcmotor`` per joint, named as the joint in :data:`~evopolctl.coman.JOINT_NAMES`,
+  gear N = 100 on the motor-side hinge, rotor inertia as actuator armature (reflected N^2 J),
+  current-controlled PD in rotor space with three inputs per actuator: ``pos vel ff``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from evopolctl.coman import (
+    COULOMB_FRICTION_LINK,
+    DRIVE,
+    GEOMETRY,
+    JOINT_NAMES,
+    MASSES,
+    SEA_DEFLECTION_LIMIT,
+    SEA_JOINTS,
+    SEA_STIFFNESS,
+    Side,
+    joint_limits,
+)
+
+#: Name of the free joint of the waist.
+ROOT_JOINT = "root"
+#: Floor geom and per-side sole geom names (``l_sole``, ``r_sole``).
+FLOOR_GEOM = "floor"
+#: Site at the waist where the vertical shaker of ``sim resonance`` pushes.
+SHAKER_SITE = "waist_shaker"
+SHAKER_ACTUATOR = "waist_shaker"
+#: Largest shaker force, N (the resonance test uses a few newtons).
+SHAKER_FORCE_LIMIT = 200.0
+
+
+def motor_joint(name: str) -> str:
+    """MJCF hinge that a joint's actuator drives: ``<name>_motor`` for an SEA, else ``name``."""
+    return f"{name}_motor" if name in SEA_JOINTS else name
+
+
+def spring_joint(name: str) -> str:
+    """MJCF spring hinge of an SEA joint: ``<name>_spring``."""
+    return f"{name}_spring"
+
+
+def sole_geom(side: Side) -> str:
+    return f"{side.value}_sole"
+
+
+def sole_site(side: Side) -> str:
+    """Site on the sole directly below the ankle axes (the gait's foot point)."""
+    return f"{side.value}_sole_point"
+
+
+def sole_centre_site(side: Side) -> str:
+    """Site at the centre of the sole box (``foot_x_offset`` ahead of the sole point)."""
+    return f"{side.value}_sole_centre"
+
+
+def foot_body(side: Side) -> str:
+    return f"{side.value}_foot"
+
+
+@dataclass(frozen=True)
+class LinkShape:
+    """A link approximated as a uniform solid box: size (x, y, z) and centre in the body frame, m.
+
+    The URDF's inertia tensors were not at hand; these boxes follow the link lengths of
+    :data:`~evopolctl.coman.GEOMETRY` and COMAN's outline (docs/coman-model.md).
+    """
+
+    size: tuple[float, float, float]
+    centre: tuple[float, float, float]  # y is for the left leg; mirrored for the right
+
+
+G = GEOMETRY
+#: Per-leg link shapes, keyed as :attr:`~evopolctl.coman.Masses.urdf_leg_links`.
+LEG_SHAPES: dict[str, LinkShape] = {
+    "hip_motor": LinkShape((0.08, 0.05, 0.08), (0.0, G.hip_roll_y / 2, 0.0)),
+    "thigh_upper": LinkShape((0.07, 0.07, G.roll_to_yaw_z), (0.0, 0.0, -G.roll_to_yaw_z / 2)),
+    "thigh_lower": LinkShape((0.07, 0.07, G.yaw_to_knee_z), (0.0, 0.0, -G.yaw_to_knee_z / 2)),
+    "shank": LinkShape((0.06, 0.06, G.shank), (0.0, 0.0, -G.shank / 2)),
+    "foot_motor": LinkShape((0.05, 0.05, 0.04), (0.0, 0.0, 0.0)),
+    "foot": LinkShape((G.foot_length, G.foot_width, 0.03), (G.foot_x_offset, 0.0, -G.ankle_to_sole + 0.015)),
+}
+#: Waist (pelvis) block: centre a little above the hip pitch axes.
+WAIST_SHAPE = LinkShape((0.12, 0.20, 0.10), (0.0, 0.0, 0.04))
+#: Sole box half-thickness, m (the box's lower face is the sole, 60.3 mm below the ankle).
+SOLE_HALF_THICKNESS = 0.01
+
+
+@dataclass(frozen=True)
+class DriveGains:
+    """Joint-space PD gains of the motor-side servo; the MJCF gets them in rotor space (/N^2)."""
+
+    kp: float  # Nm/rad
+    kd: float  # Nm s/rad
+
+
+def leg_link_masses() -> dict[str, float]:
+    """URDF link masses of one leg scaled so that they sum to the paper's 6.816 kg."""
+    raw = dict(MASSES.urdf_leg_links)
+    scale = MASSES.leg / sum(raw.values())
+    return {k: v * scale for k, v in raw.items()}
+
+
+def _f(*xs: float) -> str:
+    return " ".join(f"{x:.6g}" for x in xs)
+
+
+def _box_inertia(mass: float, size: tuple[float, float, float]) -> tuple[float, float, float]:
+    a, b, c = size
+    return (mass * (b * b + c * c) / 12, mass * (a * a + c * c) / 12, mass * (a * a + b * b) / 12)
+
+
+def _inertial(mass: float, shape: LinkShape, sign: float) -> str:
+    x, y, z = shape.centre
+    return (
+        f'<inertial pos="{_f(x, sign * y, z)}" mass="{mass:.6g}" '
+        f'diaginertia="{_f(*_box_inertia(mass, shape.size))}"/>'
+    )
+
+
+def _visual(shape: LinkShape, sign: float) -> str:
+    x, y, z = shape.centre
+    return f'<geom class="visual" type="box" size="{_f(*(s / 2 for s in shape.size))}" pos="{_f(x, sign * y, z)}"/>'
+
+
+_AXES = {"hip_pitch": "0 1 0", "hip_roll": "1 0 0", "hip_yaw": "0 0 1", "knee": "0 1 0", "ankle_roll": "1 0 0", "ankle_pitch": "0 1 0"}
+
+
+def _joints(name: str) -> list[str]:
+    joint = name.split("_", 1)[1]
+    lo, hi = joint_limits(name)
+    fric = COULOMB_FRICTION_LINK[joint]
+    axis = _AXES[joint]
+    common = f'axis="{axis}" range="{_f(lo, hi)}" frictionloss="{fric:.6g}"'
+    if name not in SEA_JOINTS:
+        return [f'<joint name="{name}" class="drive_joint" {common}/>  <!-- link angle, rad; friction Nm -->']
+    return [
+        f'<joint name="{motor_joint(name)}" class="drive_joint" {common}/>  <!-- motor side, rad -->',
+        f'<joint name="{spring_joint(name)}" class="sea_spring" axis="{axis}"/>  <!-- spring deflection, rad -->',
+    ]
+
+
+def _leg(side: Side) -> list[str]:
+    s = side.sign
+    masses = leg_link_masses()
+    p = side.value
+    # (body, joint, body position in its parent's frame)
+    chain = [
+        ("hip_motor", "hip_pitch", (0.0, s * G.hip_pitch_y, 0.0)),
+        ("thigh_upper", "hip_roll", (0.0, s * G.hip_roll_y, 0.0)),
+        ("thigh_lower", "hip_yaw", (0.0, 0.0, -G.roll_to_yaw_z)),
+        ("shank", "knee", (0.0, 0.0, -G.yaw_to_knee_z)),
+        ("foot_motor", "ankle_roll", (0.0, 0.0, -G.shank)),
+        ("foot", "ankle_pitch", (0.0, 0.0, 0.0)),
+    ]
+    lines: list[str] = []
+    for depth, (body, joint, pos) in enumerate(chain):
+        pad = "  " * depth
+        lines.append(f'{pad}<body name="{p}_{body}" pos="{_f(*pos)}">')
+        lines.append(f"{pad}  {_inertial(masses[body], LEG_SHAPES[body], s)}")
+        lines += [f"{pad}  {j}" for j in _joints(f"{p}_{joint}")]
+        lines.append(f"{pad}  {_visual(LEG_SHAPES[body], s)}")
+    pad = "  " * (len(chain) - 1)
+    sole_z = -G.ankle_to_sole + SOLE_HALF_THICKNESS
+    lines.append(
+        f'{pad}  <geom name="{sole_geom(side)}" class="sole" type="box" '
+        f'size="{_f(G.foot_length / 2, G.foot_width / 2, SOLE_HALF_THICKNESS)}" pos="{_f(G.foot_x_offset, 0, sole_z)}"/>'
+    )
+    lines.append(f'{pad}  <site name="{sole_site(side)}" pos="{_f(0, 0, -G.ankle_to_sole)}"/>  <!-- below the ankle axes -->')
+    lines.append(f'{pad}  <site name="{sole_centre_site(side)}" pos="{_f(G.foot_x_offset, 0, -G.ankle_to_sole)}"/>')
+    for depth in reversed(range(len(chain))):
+        lines.append("  " * depth + "</body>")
+    return lines
+
+
+def _indent(lines: list[str], n: int) -> str:
+    return "\n".join(" " * n + line for line in lines)
+
+
+def coman_mjcf(timestep: float, gains: DriveGains, spring_damping: float = 0.0) -> str:
+    """The MJCF text of the model.
+
+    Parameters
+    ----------
+    timestep : float
+        Integration step, s (0.5 to 1 ms).
+    gains : DriveGains
+        Joint-space PD gains of every drive's motor-side servo.
+    spring_damping : float
+        Viscous damping of each SEA spring hinge, Nm s/rad (0: a bare spring).
+
+    Returns
+    -------
+    str
+        MJCF text; compile it with ``mujoco.MjModel.from_xml_string``.
+    """
+    n = DRIVE.gear_ratio
+    k = DRIVE.torque_constant
+    kp_rotor = gains.kp / n**2  # rotor-space gains: joint torque = N * kp_rotor * N * error
+    kd_rotor = gains.kd / n**2
+    waist = MASSES.waist
+    legs = [line for side in (Side.LEFT, Side.RIGHT) for line in _leg(side)]
+    actuators = [
+        f'<dcmotor name="{name}" class="drive" joint="{motor_joint(name)}"/>' for name in JOINT_NAMES
+    ]
+    sensors = [f'<actuatorfrc name="{name}_rotor_torque" actuator="{name}"/>  <!-- Nm, rotor side -->' for name in JOINT_NAMES]
+    sensors += [f'<actuatorvel name="{name}_rotor_speed" actuator="{name}"/>  <!-- rad/s, rotor side -->' for name in JOINT_NAMES]
+    sensors.append('<subtreecom name="com" body="waist"/>  <!-- m, world frame -->')
+    sensors += [
+        f'<contact name="{side.value}_foot_wrench" geom1="{FLOOR_GEOM}" geom2="{sole_geom(side)}" '
+        f'data="found force torque pos" reduce="netforce"/>  <!-- N, Nm, m; world frame -->'
+        for side in (Side.LEFT, Side.RIGHT)
+    ]
+    return f"""<mujoco model="coman_lower_body">
+  <!-- Generated by evopolctl.sim.mjcf from evopolctl/coman.py; docs/coman-model.md. SI units. -->
+  <compiler angle="radian" autolimits="true"/>
+  <option timestep="{timestep:.6g}" integrator="implicitfast" cone="elliptic" impratio="10"/>
+
+  <default>
+    <default class="coman">
+      <geom contype="0" conaffinity="0"/>
+      <default class="visual">
+        <geom group="1" rgba="0.7 0.7 0.75 1"/>
+      </default>
+      <default class="sole">
+        <!-- feet touch the floor only (no self-collision): contype 1 meets the floor's conaffinity 1 -->
+        <geom contype="1" conaffinity="0" condim="3" friction="1 0.005 0.0001" group="3" rgba="0.2 0.2 0.25 1"/>
+      </default>
+      <default class="drive_joint">
+        <joint type="hinge"/>
+      </default>
+      <default class="sea_spring">
+        <!-- 156 Nm/rad, mechanical stop at +-11.25 deg -->
+        <joint type="hinge" stiffness="{SEA_STIFFNESS:.6g}" damping="{spring_damping:.6g}"
+               range="{_f(-SEA_DEFLECTION_LIMIT, SEA_DEFLECTION_LIMIT)}"/>
+      </default>
+      <default class="drive">
+        <!-- Kollmorgen RBE + 100:1 harmonic drive: R ohm, K_t = K_e Nm/A, rotor inertia kg m^2;
+             PD gains in rotor space (joint kp {gains.kp:.6g} Nm/rad, kd {gains.kd:.6g} Nm s/rad, divided by N^2);
+             voltage clamp {DRIVE.voltage_limit:.6g} V, current limit {DRIVE.current_limit:.6g} A -->
+        <dcmotor gear="{n:.6g}" resistance="{DRIVE.resistance:.6g}" motorconst="{_f(k, DRIVE.back_emf_constant)}"
+                 armature="{DRIVE.rotor_inertia:.6g}" input="pos vel ff"
+                 controller="{_f(kp_rotor, 0, kd_rotor, 0, 0, DRIVE.voltage_limit)}"
+                 saturation="{_f(0, DRIVE.current_limit, 0)}"/>
+      </default>
+    </default>
+  </default>
+
+  <worldbody>
+    <light name="sun" pos="0 0 3" dir="0 0 -1" directional="true"/>
+    <geom name="{FLOOR_GEOM}" type="plane" size="0 0 0.05" contype="0" conaffinity="1" condim="3" rgba="0.8 0.8 0.8 1"/>
+    <body name="waist" childclass="coman" pos="0 0 {G.thigh + G.shank + G.ankle_to_sole:.6g}">
+      <freejoint name="{ROOT_JOINT}"/>
+      {_inertial(waist, WAIST_SHAPE, 1.0)}  <!-- waist 3 DoF held rigid -->
+      {_visual(WAIST_SHAPE, 1.0)}
+      <site name="imu" pos="0 0 0"/>
+      <site name="{SHAKER_SITE}" pos="0 0 0"/>
+{_indent(legs, 6)}
+    </body>
+  </worldbody>
+
+  <actuator>
+{_indent(actuators, 4)}
+    <!-- vertical force on the waist for `sim resonance`; zero in walking rollouts -->
+    <general name="{SHAKER_ACTUATOR}" site="{SHAKER_SITE}" gear="0 0 1 0 0 0"
+             ctrlrange="{_f(-SHAKER_FORCE_LIMIT, SHAKER_FORCE_LIMIT)}"/>
+  </actuator>
+
+  <sensor>
+{_indent(sensors, 4)}
+  </sensor>
+</mujoco>
+"""
+
+
+if __name__ == "__main__":
+    print(coman_mjcf(0.001, DriveGains(kp=300.0, kd=10.0)))
