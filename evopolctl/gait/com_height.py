@@ -90,7 +90,7 @@ def com_height(
     span = params.height_max - params.height_min
     period = params.cycle_duration
     phase = (t - timeline.walk_start) / period
-    p = params.height_min + span * policy(phase)
+    p = params.height_from_value(policy(phase))
     pd = span * policy(phase, 1) / period
     pdd = span * policy(phase, 2) / period**2
 

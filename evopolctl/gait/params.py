@@ -10,6 +10,7 @@ import tomllib
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
 
 from evopolctl.coman import GEOMETRY
@@ -85,7 +86,7 @@ class GaitParams(BaseModel):
         """Policy value in [0, 1] that maps to ``nominal_height`` (the learner's initial policy)."""
         return (self.nominal_height - self.height_min) / (self.height_max - self.height_min)
 
-    def height_from_value(self, value):
+    def height_from_value(self, value: float | np.ndarray) -> float | np.ndarray:
         """Map policy values in [0, 1] to CoM heights, m (linear; works on arrays)."""
         return self.height_min + (self.height_max - self.height_min) * value
 

@@ -115,9 +115,9 @@ class GaitPattern:
             "duration_s": float(self.t[-1]),
             "measured_window_s": [float(window[0]), float(window[-1] + self.dt)] if window.size else None,
             "steps": touchdowns,
-            "distance_m": float((self.foot_left[-1, 0] + self.foot_right[-1, 0]) / 2),
-            "com_height_m": [float(self.com[:, 2].min()), float(self.com[:, 2].max())],
-            "knee_rad": [float(knees.min()), float(knees.max())],
+            "distance_m": round(float((self.foot_left[-1, 0] + self.foot_right[-1, 0]) / 2), 6),
+            "com_height_m": [round(float(self.com[:, 2].min()), 6), round(float(self.com[:, 2].max()), 6)],
+            "knee_rad": [round(float(knees.min()), 4), round(float(knees.max()), 4)],
             "zmp_ref_inside_support": bool(self.zmp_inside(self.zmp_ref).all()),
         }
 
