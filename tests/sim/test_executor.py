@@ -1,0 +1,107 @@
+"""The executor walks the constant-height gait, measures it honestly, and detects falls."""
+
+import mujoco
+import numpy as np
+import pytest
+
+from evopolctl.coman import DRIVE, SEA_STIFFNESS
+from evopolctl.energy import EnergyVariant
+from evopolctl.sim import motor
+from evopolctl.sim.executor import MujocoExecutor, RolloutStatus, initial_state
+from evopolctl.sim.feedforward import inverse_dynamics
+from evopolctl.sim.model import STATE_SPEC, load_model
+from evopolctl.sim.params import SimParams
+from evopolctl.sim.resonance import standing_sample
+
+
+@pytest.mark.slow
+def test_constant_height_gait_walks_four_cycles_without_falling(walk, walk_pattern):
+    assert walk.status is RolloutStatus.OK and walk.reason is None
+    assert walk.metrics["n_cycles"] == 4
+    assert walk.traces["t"].shape == walk_pattern.t.shape
+
+
+@pytest.mark.slow
+def test_walk_covers_the_planned_distance_within_10_percent(walk):
+    planned, walked = walk.metrics["distance_planned"], walk.metrics["distance_walked"]
+    assert planned > 0.3
+    assert abs(walked - planned) <= 0.1 * planned
+
+
+@pytest.mark.slow
+def test_measured_zmp_is_inside_the_support_polygon_95_percent_of_the_time(walk):
+    assert walk.metrics["zmp_inside_fraction"] >= 0.95
+
+
+@pytest.mark.slow
+def test_power_equals_joule_loss_plus_rotor_power_at_every_sample_of_a_walk(walk, coman):
+    tr = walk.traces
+    i, u = tr["current"], tr["voltage"]
+    tau = i * DRIVE.torque_constant  # the recorded rotor torque, back from the current
+    omega = (u - DRIVE.resistance * i) / DRIVE.back_emf_constant
+    # the rotor speed is the motor-side joint speed times N: check it independently of U
+    rate = np.gradient(tr["motor_angle"], tr["t"], axis=0) * DRIVE.gear_ratio
+    inner = slice(10, -10)
+    assert np.median(np.abs(omega[inner] - rate[inner])) < 0.05 * np.abs(rate).max()
+    np.testing.assert_allclose(tr["power"], motor.joule_loss(i) + tau * omega, atol=1e-9)
+    np.testing.assert_allclose(tr["power"], i * u)
+
+
+@pytest.mark.slow
+def test_energy_variants_of_a_walk_are_ordered_and_the_reward_uses_the_configured_one(walk):
+    v = walk.metrics["energy_variants"]
+    assert v["ideal"] <= v["shared_bus"] <= v["no_regeneration"]
+    assert walk.metrics["energy_per_cycle"] == v[EnergyVariant.NO_REGENERATION.value]
+    assert 0 < walk.metrics["energy_per_cycle"] < 200
+
+
+@pytest.mark.slow
+def test_spring_deflections_stay_below_the_mechanical_limit(walk):
+    assert 0.5 < walk.metrics["max_deflection_deg"] < 11.25
+
+
+def test_static_spring_deflection_under_a_known_load_is_tau_over_k(short_pattern):
+    """Standing still: the spring carries the knee and ankle load, deflecting by tau / k.
+
+    The load is read from the simulation at rest (gravity minus the ground's contact forces on
+    each spring hinge); damped springs settle the sway the start excites (damping changes
+    nothing at rest).
+    """
+    params = SimParams(spring_damping=2.0)
+    coman = load_model(params)
+    m = coman.model
+    i = standing_sample(short_pattern)
+    rows = [i, i, i]
+    ref = inverse_dynamics(coman, short_pattern.waist[rows], short_pattern.joints[rows],
+                           np.ones((3, 2), bool), short_pattern.zmp_ref[rows], coman.timestep)
+    d = mujoco.MjData(m)
+    mujoco.mj_setState(m, d, initial_state(coman, ref.qpos[1]), STATE_SPEC)
+    d.ctrl[coman.ctrl_pos] = DRIVE.gear_ratio * ref.motor_angle[1]
+    d.ctrl[coman.ctrl_ff] = ref.motor_torque[1] / DRIVE.gear_ratio
+    for _ in range(3000):
+        mujoco.mj_step(m, d)
+    assert np.abs(d.qvel).max() < 1e-3  # at rest
+    dofs = coman.spring_dof[coman.sea]
+    load = d.qfrc_bias[dofs] - d.qfrc_constraint[dofs]  # Nm the spring must hold
+    assert np.abs(load).min() > 1.0
+    np.testing.assert_allclose(coman.deflections(d.qpos), -load / SEA_STIFFNESS, rtol=1e-3)
+    # and the feed-forward predicted that load (its split of the weight between the feet is ours)
+    np.testing.assert_allclose(ref.link_torque[1, coman.sea], load, rtol=0.05)
+
+
+def test_position_pd_alone_falls_and_the_rollout_ends_failed_with_the_reason(short_pattern):
+    ex = MujocoExecutor(SimParams(spring_feedforward=False, torque_feedforward=False, check_interval=0.25))
+    out = ex.run(short_pattern)
+    assert out.status is RolloutStatus.FAILED and out.fell
+    assert out.reason.startswith("fell")
+    assert out.metrics["energy_per_cycle"] is None
+    assert out.traces["t"].shape[0] < short_pattern.n  # ended early
+    assert out.traces["current"].shape[0] == out.traces["t"].shape[0]
+
+
+def test_half_millisecond_step_walks_the_short_gait_like_one_millisecond(short_pattern):
+    a = MujocoExecutor(SimParams(timestep=0.001)).run(short_pattern)
+    b = MujocoExecutor(SimParams(timestep=0.0005)).run(short_pattern)
+    assert not a.fell and not b.fell
+    assert b.traces["t"].shape == a.traces["t"].shape
+    assert b.metrics["energy_per_cycle"] == pytest.approx(a.metrics["energy_per_cycle"], rel=0.05)

@@ -1,0 +1,80 @@
+"""The MJCF model carries COMAN's numbers: masses, chain, springs, drives, names."""
+
+import mujoco
+import numpy as np
+import pytest
+
+from evopolctl.coman import DRIVE, GEOMETRY, JOINT_NAMES, MASSES, SEA_DEFLECTION_LIMIT, SEA_JOINTS, SEA_STIFFNESS, Side
+from evopolctl.gait.ik import fk
+from evopolctl.sim import mjcf
+
+
+def _body_mass(m, prefix: str) -> float:
+    return sum(m.body_mass[i] for i in range(m.nbody) if m.body(i).name.startswith(prefix))
+
+
+def test_masses_match_the_paper_each_leg_6_816_kg_waist_4_41_kg(coman):
+    m = coman.model
+    assert _body_mass(m, "l_") == pytest.approx(6.816, abs=1e-6)
+    assert _body_mass(m, "r_") == pytest.approx(6.816, abs=1e-6)
+    assert m.body("waist").mass[0] == pytest.approx(4.41, abs=1e-9)
+    # the parts, not the paper's inconsistent 17.772 kg total (coman.Masses says why)
+    assert m.body_subtreemass[m.body("waist").id] == pytest.approx(MASSES.total, abs=1e-6)
+
+
+def test_leg_link_masses_are_the_urdf_ones_scaled():
+    scaled = mjcf.leg_link_masses()
+    raw = dict(MASSES.urdf_leg_links)
+    ratios = {k: scaled[k] / raw[k] for k in raw}
+    assert np.ptp(list(ratios.values())) < 1e-12
+    assert sum(scaled.values()) == pytest.approx(MASSES.leg)
+
+
+def test_joint_and_actuator_names_follow_coman_joint_order(coman):
+    m = coman.model
+    actuators = [m.actuator(i).name for i in coman.actuator]
+    assert actuators == list(JOINT_NAMES)
+    for name in JOINT_NAMES:
+        joint = m.actuator(name).trnid[0]
+        assert m.joint(joint).name == mjcf.motor_joint(name)
+    for name in SEA_JOINTS:
+        spring = m.joint(mjcf.spring_joint(name))
+        assert spring.stiffness[0] == pytest.approx(SEA_STIFFNESS)
+        np.testing.assert_allclose(spring.range, [-SEA_DEFLECTION_LIMIT, SEA_DEFLECTION_LIMIT])
+        np.testing.assert_allclose(spring.axis, m.joint(mjcf.motor_joint(name)).axis)
+
+
+def test_drive_is_the_rbe_motor_with_100_to_1_gear_and_reflected_rotor_inertia(coman):
+    m = coman.model
+    for a in coman.actuator:
+        assert m.actuator_gear[a, 0] == pytest.approx(DRIVE.gear_ratio)
+        assert m.actuator_armature[a] * m.actuator_gear[a, 0] ** 2 == pytest.approx(DRIVE.reflected_inertia)
+        assert m.actuator_forcerange[a, 1] == pytest.approx(DRIVE.torque_constant * DRIVE.current_limit)
+    assert m.opt.integrator == mujoco.mjtIntegrator.mjINT_IMPLICITFAST
+    assert m.opt.cone == mujoco.mjtCone.mjCONE_ELLIPTIC
+
+
+def test_kinematic_chain_agrees_with_the_gait_forward_kinematics(coman):
+    """Random link angles: MuJoCo's sole points equal evopolctl.gait.ik.fk's, sole 60.3 mm below the ankle."""
+    m = coman.model
+    d = mujoco.MjData(m)
+    rng = np.random.default_rng(0)
+    q = rng.uniform(-0.5, 0.5, size=(20, 12))
+    waist = np.column_stack([rng.uniform(-0.1, 0.1, (20, 2)), rng.uniform(0.3, 0.6, 20)])
+    deflection = rng.uniform(-0.1, 0.1, (20, 4))
+    qpos = coman.qpos_from(waist, q, deflection)
+    for side, cols in ((Side.LEFT, slice(0, 6)), (Side.RIGHT, slice(6, 12))):
+        chain = fk(q[:, cols], side, waist)
+        for i in range(20):
+            d.qpos[:] = qpos[i]
+            mujoco.mj_kinematics(m, d)
+            np.testing.assert_allclose(d.site(mjcf.sole_site(side)).xpos, chain.sole[i], atol=1e-12)
+            ankle = d.body(mjcf.foot_body(side)).xpos
+            np.testing.assert_allclose(np.linalg.norm(ankle - chain.sole[i]), GEOMETRY.ankle_to_sole, atol=1e-12)
+
+
+def test_link_angle_is_motor_plus_spring(coman):
+    qpos = coman.qpos_from(np.zeros((1, 3)), np.full((1, 12), 0.3), np.full((1, 4), 0.05))
+    np.testing.assert_allclose(coman.link_angles(qpos), 0.3)
+    np.testing.assert_allclose(coman.deflections(qpos), 0.05)
+    np.testing.assert_allclose(qpos[0, coman.motor_qpos[coman.sea]], 0.25)

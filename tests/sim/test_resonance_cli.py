@@ -1,0 +1,64 @@
+"""`sim resonance` and `sim run` on the command line; the resonance figure itself."""
+
+import json
+
+import numpy as np
+import pytest
+
+from evopolctl.cli import main
+from evopolctl.sim.resonance import vertical_resonance
+
+from .conftest import SIM_TOML
+
+
+def _cli(args: list[str]) -> int:
+    """Run the console entry point; its exit code (0 when it returns)."""
+    try:
+        main(args)
+    except SystemExit as exc:
+        return int(exc.code or 0)
+    return 0
+
+
+def test_vertical_resonance_of_the_standing_model_is_the_springs_mode(short_pattern):
+    """156 Nm/rad springs under 18 kg at the nominal crouch: a mode near 9 Hz (docs/coman-model.md)."""
+    r = vertical_resonance(short_pattern, duration=20.0)
+    assert 5.0 < r.frequency_hz < 13.0
+    assert not r.in_paper_band
+    assert r.max_deflection_deg < 11.25
+
+
+@pytest.mark.slow
+def test_sim_run_json_and_npz_carry_the_named_traces(tmp_path, capsys):
+    out = tmp_path / "r.npz"
+    assert _cli(["sim", "run", str(SIM_TOML), "--out", str(out), "--json"]) == 0
+    doc = json.loads(capsys.readouterr().out)
+    for key in ("fell", "reason", "energy_per_cycle", "energy_by_joint", "energy_variants",
+                "max_deflection_deg", "zmp_inside_fraction", "distance_walked", "realtime_factor"):
+        assert key in doc
+    z = np.load(out)
+    n = z["t"].shape[0]
+    assert z["current"].shape == (n, 12) and z["voltage"].shape == (n, 12)
+    assert z["joint_names"].shape == (12,) and z["deflection"].shape == (n, 4)
+    assert z["zmp_measured"].shape == (n, 2) and z["com"].shape == (n, 3)
+    assert z["foot_left"].shape == (n, 3) and z["contact"].shape == (n, 2) and z["foot_size"].shape == (2,)
+
+
+def test_sim_resonance_prints_a_frequency(capsys):
+    assert _cli(["sim", "resonance", str(SIM_TOML), "--json"]) == 0
+    doc = json.loads(capsys.readouterr().out)
+    assert doc["resonance_hz"] > 0 and doc["paper_band_hz"] == [0.925, 1.04]
+
+
+def test_bad_sim_field_is_exit_code_2_naming_the_field(tmp_path, capsys):
+    cfg = tmp_path / "bad.toml"
+    cfg.write_text("[gait]\nwait_2 = 1.0\n[sim]\ntimestep = 0.01\n")
+    assert _cli(["sim", "run", str(cfg), "--out", str(tmp_path / "x.npz")]) == 2
+    assert "sim.timestep" in capsys.readouterr().err
+
+
+def test_unknown_sim_field_is_refused(tmp_path, capsys):
+    cfg = tmp_path / "bad.toml"
+    cfg.write_text("[gait]\nwait_2 = 1.0\n[sim]\ngain = 3\n")
+    assert _cli(["sim", "resonance", str(cfg)]) == 2
+    assert "sim.gain" in capsys.readouterr().err
