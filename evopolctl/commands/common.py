@@ -10,7 +10,7 @@ import typer
 from rich.console import Console
 
 #: Messages go to stderr; stdout carries data only (tables or one JSON document).
-err = Console(stderr=True)
+err = Console(stderr=True, soft_wrap=True)
 out = Console()
 
 JsonOpt = Annotated[bool, typer.Option("--json", help="Print one JSON document on stdout.")]

@@ -46,8 +46,10 @@ def build_report(store: RolloutStore, run: RunInfo, out: Path) -> dict:
         entries.append(("convergence.png", f"{fig_convergence}: convergence, fixed vs evolving, mean +- std over seeds"))
         # Panels a) fixed and b) evolving for the same seed as this run (the paper's layout).
         same_seed = {v: next((r for r in lst if r.seed == run.seed), None) for v, lst in runs.items()}
-        panels = [(f"{'ab'[i]}) {v}: {experiment.schedule.knots_to if v == 'fixed' else 'evolving'} knots, seed {run.seed}",
-                   store.rollouts(r.run_id)) for i, (v, r) in enumerate(same_seed.items()) if r is not None]
+        sp = experiment.schedule
+        knots = {"fixed": f"{sp.knots_to} knots", "evolving": f"{sp.knots_from} -> {sp.knots_to} knots ({sp.kind.value})"}
+        panels = [(f"{'ab'[i]}) {v}: {knots[v]}, seed {run.seed}", store.rollouts(r.run_id))
+                  for i, (v, r) in enumerate(same_seed.items()) if r is not None]
         figures.rollouts_figure(out / "rollouts.png", panels, obstacle_task)
         summary["final_rewards"] = {v: reward_matrix(store, lst)[:, -1].tolist() for v, lst in runs.items()}
     else:

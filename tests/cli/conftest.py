@@ -1,0 +1,48 @@
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+from evopolctl.cli import main
+
+RUNS = Path(__file__).resolve().parents[2] / "runs"
+
+
+@pytest.fixture
+def db(tmp_path) -> str:
+    return str(tmp_path / "store.db")
+
+
+@pytest.fixture
+def small_function(tmp_path) -> Path:
+    """Experiment 1 with 20 iterations, so a run takes well under a second."""
+    text = (RUNS / "function.toml").read_text().replace("n_iter = 100", "n_iter = 20")
+    path = tmp_path / "function-small.toml"
+    path.write_text(text)
+    return path
+
+
+def cli(*args: str, env: dict | None = None, check: int | None = 0) -> subprocess.CompletedProcess:
+    """Run the real console entry point in a subprocess (exit codes, stdout/stderr as a user sees them)."""
+    proc = subprocess.run([sys.executable, "-m", "evopolctl.cli", *args], capture_output=True, text=True,
+                          env={**os.environ, **(env or {})}, timeout=300)
+    if check is not None:
+        assert proc.returncode == check, f"exit {proc.returncode}\nstdout:\n{proc.stdout}\nstderr:\n{proc.stderr}"
+    return proc
+
+
+@pytest.fixture
+def run_cli(capsys):
+    """Call the CLI in this process; returns (exit code, stdout, stderr)."""
+
+    def call(*args: str) -> tuple[int, str, str]:
+        try:
+            main(list(args))
+            code = 0
+        except SystemExit as exc:
+            code = exc.code if isinstance(exc.code, int) else 1
+        captured = capsys.readouterr()
+        return code, captured.out, captured.err
+
+    return call

@@ -1,0 +1,96 @@
+"""Bad input: a clear message naming what is wrong, exit code 2, and no partial run left."""
+
+import sqlite3
+
+import pytest
+
+from evopolctl.store.store import RolloutStore
+
+
+def write(tmp_path, text: str):
+    path = tmp_path / "exp.toml"
+    path.write_text(text)
+    return path
+
+
+@pytest.mark.parametrize("text, needle", [
+    ("[learner]\nsigmaa = 3\n", "learner.sigmaa: unknown field"),
+    ("[learner]\nsigma = 0\n", "learner.sigma"),
+    ("[learner]\nvariance = -0.1\n", "learner.variance"),
+    ("[schedule]\nknots_from = 10\nknots_to = 5\n", "knots_from (10) must not exceed knots_to (5)"),
+    ("[task]\nkind = \"function\"\nk = \"big\"\n", "task.k"),
+    ("[task]\nkind = \"juggling\"\n", "task"),
+    ("colour = 1\n", "colour: unknown field"),
+    ("[learner\n", "not valid TOML"),
+])
+def test_bad_experiment_files_name_the_field_and_leave_no_run(run_cli, tmp_path, db, text, needle):
+    code, out, err = run_cli("learn", str(write(tmp_path, text)), "--db", db)
+    assert code == 2
+    assert needle in err
+    assert not (tmp_path / "store.db").exists() or RolloutStore(db).list_runs() == []
+
+
+def test_missing_experiment_file(run_cli, tmp_path, db):
+    code, _, err = run_cli("learn", str(tmp_path / "nope.toml"), "--db", db)
+    assert code == 2 and "no such file" in err
+
+
+def test_a_run_that_does_not_exist(run_cli, small_function, db):
+    run_cli("learn", str(small_function), "--db", db)
+    for args in (("runs", "show", "99"), ("resume", "99"), ("rollouts", "list", "nosuchrun"), ("report", "99")):
+        code, _, err = run_cli(*args, "--db", db)
+        assert code == 2, args
+        assert "99" in err or "nosuchrun" in err
+
+
+def test_a_rollout_that_does_not_exist(run_cli, small_function, db):
+    run_cli("learn", str(small_function), "--db", db)
+    code, _, err = run_cli("rollouts", "show", "1", "500", "--db", db)
+    assert code == 2 and "500" in err
+
+
+def test_a_db_path_that_is_not_a_database(run_cli, small_function, tmp_path):
+    junk = tmp_path / "junk.db"
+    junk.write_bytes(b"this is not sqlite" * 100)
+    for args in (("learn", str(small_function)), ("runs", "list")):
+        code, _, err = run_cli(*args, "--db", str(junk))
+        assert code == 2 and "junk.db" in err
+    assert junk.read_bytes() == b"this is not sqlite" * 100
+
+
+def test_reading_commands_do_not_create_a_database(run_cli, tmp_path):
+    code, _, err = run_cli("runs", "list", "--db", str(tmp_path / "absent.db"))
+    assert code == 2 and not (tmp_path / "absent.db").exists()
+
+
+def test_a_database_of_a_newer_schema(run_cli, small_function, db):
+    run_cli("learn", str(small_function), "--db", db)
+    with sqlite3.connect(db) as con:
+        con.execute("UPDATE evopolctl_alembic_version SET version_num = '9999_future'")
+    code, _, err = run_cli("runs", "list", "--db", db)
+    assert code == 2 and "newer" in err
+
+
+def test_env_var_names_the_database(run_cli, small_function, tmp_path, monkeypatch):
+    monkeypatch.setenv("EVOPOL_DB", str(tmp_path / "env.db"))
+    assert run_cli("learn", str(small_function))[0] == 0
+    assert RolloutStore(str(tmp_path / "env.db")).list_runs()[0].n_rollouts == 21
+
+
+def test_resume_of_a_finished_run_refuses(run_cli, small_function, db):
+    run_cli("learn", str(small_function), "--db", db)
+    code, _, err = run_cli("resume", "1", "--db", db)
+    assert code == 2 and "finished" in err
+
+
+def test_resume_after_the_experiment_file_changed_refuses(run_cli, small_function, db):
+    run_cli("learn", str(small_function), "--db", db, "--rollouts", "3")
+    small_function.write_text(small_function.read_text().replace("sigma = 3", "sigma = 4"))
+    code, _, err = run_cli("resume", "1", "--db", db)
+    assert code == 2 and "changed" in err
+    assert RolloutStore(db).get_run(1).n_rollouts == 3
+
+
+def test_bad_option_values_are_exit_2(run_cli, small_function, db):
+    assert run_cli("learn", str(small_function), "--db", db, "--rollouts", "0")[0] == 2
+    assert run_cli("compare", str(small_function), "--db", db, "--seeds", "0")[0] == 2
