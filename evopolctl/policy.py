@@ -114,13 +114,20 @@ def max_abs_difference(a: SplinePolicy, b: SplinePolicy) -> float:
     t = lo[:, None] + (hi - lo)[:, None] * nodes  # (m, 4)
     d = a(t) - b(t)
     # Cubic in the local coordinate u in [0, 1] through the 4 nodes, highest power first.
-    coeffs = np.linalg.solve(np.vander(nodes, 4), d.T).T  # (m, 4)
+    c3, c2, c1, _ = np.linalg.solve(np.vander(nodes, 4), d.T)  # each (m,)
+    # Roots of the derivative 3 c3 u^2 + 2 c2 u + c1, vectorised; a linear one where c3 = 0.
+    qa, qb = 3 * c3, 2 * c2
+    disc = np.sqrt(np.maximum(qb * qb - 4 * qa * c1, 0.0))
+    with np.errstate(divide="ignore", invalid="ignore"):
+        quad = np.abs(qa) > 1e-300
+        r1 = np.where(quad, (-qb + disc) / (2 * qa), -c1 / qb)
+        r2 = np.where(quad, (-qb - disc) / (2 * qa), np.nan)
+    u = np.stack([r1, r2], axis=1)  # (m, 2)
+    ok = np.isfinite(u) & (u > 0.0) & (u < 1.0)
+    tt = (lo[:, None] + (hi - lo)[:, None] * np.where(ok, u, 0.0))[ok]
     best = float(np.max(np.abs(d)))
-    for (c3, c2, c1, _), a_, w in zip(coeffs, lo, hi - lo):
-        for u in np.roots([3 * c3, 2 * c2, c1]) if abs(c3) + abs(c2) > 0 else ():
-            if np.isreal(u) and 0.0 < u.real < 1.0:
-                tt = a_ + w * u.real
-                best = max(best, float(abs(a(tt) - b(tt))))
+    if tt.size:
+        best = max(best, float(np.max(np.abs(a(tt) - b(tt)))))
     return best
 
 
