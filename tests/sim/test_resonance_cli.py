@@ -1,6 +1,7 @@
 """`sim resonance` and `sim run` on the command line; the resonance figure itself."""
 
 import json
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -8,7 +9,7 @@ import pytest
 from evopolctl.cli import main
 from evopolctl.sim.resonance import vertical_resonance
 
-from .conftest import SIM_TOML
+SIM_TOML = Path(__file__).resolve().parents[2] / "runs" / "sim.toml"
 
 
 def _cli(args: list[str]) -> int:
