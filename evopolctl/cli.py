@@ -32,7 +32,8 @@ app.add_typer(sim.app, name="sim")
 def main(argv: list[str] | None = None) -> None:
     """Console entry point: runs the app and maps the project's errors to exit codes."""
     try:
-        app(args=argv, standalone_mode=False)
+        # Without standalone mode, typer returns the code of a typer.Exit instead of exiting.
+        code = app(args=argv, standalone_mode=False)
     except BadInput as exc:
         err.print(f"[red]error:[/red] {exc}", highlight=False)
         sys.exit(2)
@@ -53,6 +54,8 @@ def main(argv: list[str] | None = None) -> None:
             raise
         show()
         sys.exit(getattr(exc, "exit_code", 2))
+    if isinstance(code, int) and code:
+        sys.exit(code)
 
 
 if __name__ == "__main__":
