@@ -23,7 +23,7 @@ from pathlib import Path
 import numpy as np
 
 from evopolctl.config import Experiment, LearnerParams, ScheduleParams
-from evopolctl.loop import start_run, step
+from evopolctl.loop import evaluate_serially, start_run, tell_and_grow
 from evopolctl.learners.power import PoWER
 from evopolctl.policy import SplinePolicy, evolve
 from evopolctl.store.store import RolloutStore
@@ -36,6 +36,12 @@ def merge_results(section: str, doc: dict) -> None:
     data = json.loads(RESULTS.read_text()) if RESULTS.exists() else {}
     data[section] = doc
     RESULTS.write_text(json.dumps(data, indent=2, sort_keys=True) + "\n")
+
+
+def iteration(learner: PoWER, experiment: Experiment, task: FunctionTask):
+    candidate = learner.ask()
+    (outcome, duration), = evaluate_serially(task, [candidate])
+    return tell_and_grow(learner, experiment, candidate, outcome, duration)
 
 
 def main() -> None:
@@ -55,13 +61,13 @@ def main() -> None:
         n = 0
         for target in sizes:
             while n < target:
-                record, regrown = step(learner, experiment, task)
+                record, regrown = iteration(learner, experiment, task)
                 store.record(run.run_id, record, learner.state(), regrown)
                 n += 1
             learn_ms, record_ms, state_ms = [], [], []
             for _ in range(timed):
                 t0 = time.perf_counter()
-                record, regrown = step(learner, experiment, task)
+                record, regrown = iteration(learner, experiment, task)
                 t1 = time.perf_counter()
                 store.record(run.run_id, record, learner.state(), regrown)
                 t2 = time.perf_counter()

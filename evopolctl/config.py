@@ -26,11 +26,17 @@ class _Strict(BaseModel):
 class LearnerParams(_Strict):
     """PoWER settings (the paper's reference values as defaults)."""
 
-    n_iter: int = Field(100, ge=2, description="Iterations; the run has n_iter + 1 rollouts: the initial policy, n_iter - 1 explorations, and the best one re-executed without noise.")
+    n_iter: int = Field(100, ge=2, description="Iterations; a run has (n_iter - 1) * batch_size + 2 rollouts: the initial policy, the explorations, and the best one re-executed without noise (n_iter + 1 for batch_size 1).")
     sigma: int = Field(3, ge=1, description="Number of best rollouts so far that are importance-sampled.")
     variance: float = Field(0.01, ge=0.0, description="Initial exploration variance per knot (normalised units).")
     decay: float = Field(0.965, gt=0.0, le=1.0, description="Variance multiplier per iteration.")
+    batch_size: int = Field(1, ge=1, description="Rollouts per exploring iteration (the paper: 1). Decides what is learned; `--workers` only runs a batch side by side.")
     initial: float | None = Field(None, ge=0.0, le=1.0, description="Initial policy value at every knot; unset: the task's own start (function: 0.5, obstacles: the straight line).")
+
+    @property
+    def n_rollouts(self) -> int:
+        """Rollouts in a run: the initial policy, batch_size per exploring iteration, the best."""
+        return (self.n_iter - 1) * self.batch_size + 2
 
 
 class ScheduleKind(str, Enum):

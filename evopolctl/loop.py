@@ -41,7 +41,7 @@ def new_learner(experiment: Experiment, task: Task, seed: int) -> PoWER:
     k = initial_resolution(experiment.schedule)
     initial = task.initial(k) if lp.initial is None else lp.initial
     return PoWER(seed=seed, n_iter=lp.n_iter, sigma=lp.sigma, variance=lp.variance, decay=lp.decay,
-                 initial=initial, n_knots=k, dims=task.dims, cyclic=task.cyclic)
+                 initial=initial, n_knots=k, dims=task.dims, cyclic=task.cyclic, batch_size=lp.batch_size)
 
 
 def run_config(experiment: Experiment, *, source: str | None, group: str | None = None,
@@ -105,47 +105,70 @@ def _record(candidate: Candidate, outcome: Outcome, duration: float) -> RolloutR
         traces=outcome.traces, noiseless=candidate.noiseless)
 
 
-def step(learner: PoWER, experiment: Experiment, task: Task) -> tuple[RolloutRecord, list[Reparametrization]]:
-    """Execute one rollout, tell it and apply the schedule; returns what the store records."""
-    candidate = learner.ask()
-    t0 = time.perf_counter()
-    outcome = task.evaluate(candidate.policies)
-    duration = time.perf_counter() - t0
-    learner.tell(candidate, outcome.reward)
-    target = next_resolution(experiment.schedule, Progress(
-        iteration=learner.n_told + 1, n_iter=learner.n_iter, resolution=learner.resolution,
-        last_grown=learner.last_grown, best_history=tuple(learner.best_history)))
-    reparams = [
-        Reparametrization(rollout_index=g.rollout_index, resolution=g.resolution,
-                          knots=g.params[0] if g.params.shape[0] == 1 else g.params,
-                          error=g.error, iteration=learner.n_told)
-        for g in learner.grow(target)
-    ]
-    return _record(candidate, outcome, duration), reparams
+def tell_and_grow(learner: PoWER, experiment: Experiment, candidate: Candidate, outcome: Outcome,
+                  duration: float) -> tuple[RolloutRecord, list[Reparametrization]]:
+    """Tell one executed rollout and, when that completed an iteration, apply the schedule.
+
+    Returns what the store records with the learner's new state.
+    """
+    regrown = []
+    if learner.tell(candidate, outcome.reward):
+        target = next_resolution(experiment.schedule, Progress(
+            iteration=learner.iterations_done + 1, n_iter=learner.n_iter, resolution=learner.resolution,
+            last_grown=learner.last_grown, best_history=tuple(learner.best_history)))
+        regrown = [
+            Reparametrization(rollout_index=g.rollout_index, resolution=g.resolution,
+                              knots=g.params[0] if g.params.shape[0] == 1 else g.params,
+                              error=g.error, iteration=learner.iterations_done)
+            for g in learner.grow(target)
+        ]
+    return _record(candidate, outcome, duration), regrown
+
+
+def evaluate_serially(task: Task, candidates: list[Candidate]) -> list[tuple[Outcome, float]]:
+    """Execute candidates one after another in this process; (outcome, seconds) each."""
+    results = []
+    for c in candidates:
+        t0 = time.perf_counter()
+        outcome = task.evaluate(c.policies)
+        results.append((outcome, time.perf_counter() - t0))
+    return results
+
+
+#: Runs a batch of candidates (in any order, on any workers) and returns their results in order.
+Evaluator = Callable[[list[Candidate]], list[tuple[Outcome, float]]]
 
 
 def learn(store: RolloutStore, run: RunInfo, *, experiment: Experiment | None = None, task: Task | None = None,
-          max_rollouts: int | None = None, on_rollout: Callable[[RolloutEvent], None] | None = None) -> RunInfo:
+          max_rollouts: int | None = None, on_rollout: Callable[[RolloutEvent], None] | None = None,
+          evaluator: Evaluator | None = None) -> RunInfo:
     """Run (or continue) ``run`` until it is complete or ``max_rollouts`` more are stored.
 
-    A run interrupted by Ctrl-C is left with status ``interrupted`` and every finished rollout
-    stored; the KeyboardInterrupt propagates to the caller.
+    Each iteration's rollouts are executed by ``evaluator`` (default: one after another in this
+    process), then told and stored one by one in index order, so what is learned does not
+    depend on how many workers ran them. A run interrupted by Ctrl-C is left with status
+    ``interrupted`` and every finished rollout stored; the KeyboardInterrupt propagates.
     """
     experiment = experiment or experiment_of(run)
     task = task or make_task(experiment)
+    evaluate = evaluator or (lambda batch: evaluate_serially(task, batch))
     state = store.latest_state(run.run_id)
     learner = PoWER.from_state(state) if state else new_learner(experiment, task, run.seed)
     store.set_status(run.run_id, RunStatus.RUNNING)
     done_now = 0
     try:
         while not learner.done and (max_rollouts is None or done_now < max_rollouts):
-            record, reparams = step(learner, experiment, task)
-            with _sigint_deferred():
-                store.record(run.run_id, record, learner.state(), reparams)
-            done_now += 1
-            if on_rollout is not None:
-                on_rollout(RolloutEvent(record.index, learner.n_rollouts, record.reward,
-                                        learner.best.reward, learner.resolution))
+            batch = learner.ask_batch()
+            if max_rollouts is not None:
+                batch = batch[: max_rollouts - done_now]
+            for candidate, (outcome, duration) in zip(batch, evaluate(batch)):
+                record, reparams = tell_and_grow(learner, experiment, candidate, outcome, duration)
+                with _sigint_deferred():
+                    store.record(run.run_id, record, learner.state(), reparams)
+                done_now += 1
+                if on_rollout is not None:
+                    on_rollout(RolloutEvent(record.index, learner.n_rollouts, record.reward,
+                                            learner.best.reward, learner.resolution))
     except KeyboardInterrupt:
         store.set_status(run.run_id, RunStatus.INTERRUPTED)
         raise

@@ -32,7 +32,7 @@ def progress_bar(total: int, description: str) -> Iterator[Progress]:
 
 
 def _drive(store: RolloutStore, run, max_rollouts: int | None, db: str | None, as_json: bool) -> None:
-    n_total = run.config["experiment"]["learner"]["n_iter"] + 1
+    n_total = loop.experiment_of(run).learner.n_rollouts
     total = min(n_total - run.n_rollouts, max_rollouts or n_total)
     try:
         with progress_bar(total, f"run {run.run_id}") as bar:
@@ -89,7 +89,7 @@ def compare(
 ) -> None:
     """Fixed (knots_to knots) vs the file's evolving schedule over many seeds (the paper's Fig. 4, 6)."""
     experiment = load_experiment(file)
-    n_rollouts = (experiment.learner.n_iter + 1) * seeds * 2
+    n_rollouts = experiment.learner.n_rollouts * seeds * 2
     with RolloutStore(db) as store, progress_bar(n_rollouts, "compare") as bar:
         def tick(variant: str, seed: int, ev: loop.RolloutEvent) -> None:
             bar.update(0, advance=1, info=f"{variant} seed {seed}")

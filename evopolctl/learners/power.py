@@ -85,7 +85,8 @@ class PoWER:
     seed : int
         Seed of the run; rollout ``i`` explores with ``exploration_noise(seed, i, ...)``.
     n_iter : int
-        Iterations; the run has ``n_iter + 1`` rollouts (initial, explorations, best).
+        Iterations: the first executes the initial policy, the next ``n_iter - 1`` explore
+        with ``batch_size`` rollouts each, and a final rollout re-executes the best.
     sigma : int
         Size of the importance-sampled set.
     variance, decay : float
@@ -98,24 +99,30 @@ class PoWER:
         Number of splines D (1 for a curve, 2 for a planar path).
     cyclic : bool
         Periodic splines (first knot = last knot).
+    batch_size : int
+        Rollouts per exploring iteration; the mean and the variance change once per iteration.
     """
 
     def __init__(self, *, seed: int, n_iter: int, sigma: int, variance: float, decay: float,
-                 initial: float | np.ndarray, n_knots: int, dims: int = 1, cyclic: bool = False):
+                 initial: float | np.ndarray, n_knots: int, dims: int = 1, cyclic: bool = False,
+                 batch_size: int = 1):
         if sigma < 1:
             raise EvopolError(f"sigma must be at least 1, got {sigma}")
+        if batch_size < 1:
+            raise EvopolError(f"batch_size must be at least 1, got {batch_size}")
         self.seed = int(seed)
         self.n_iter = int(n_iter)
         self.sigma = int(sigma)
         self.decay = float(decay)
         self.cyclic = bool(cyclic)
+        self.batch_size = int(batch_size)
         self.mean = self._tie(np.broadcast_to(np.asarray(initial, dtype=float), (dims, n_knots)).copy())
         self.variance = np.full((dims, n_knots), float(variance))
         self.elite: list[EliteEntry] = []
         self.n_told = 0
         self.best_history: list[float] = []  # best reward after each of the last HISTORY iterations
-        self.last_grown = 0  # iteration after which the resolution last grew
-        self._pending: Candidate | None = None
+        self.last_grown = 0  # iterations done when the resolution last grew
+        self._pending: dict[int, Candidate] = {}
 
     # -- ask / tell ---------------------------------------------------------------------
 
@@ -129,8 +136,8 @@ class PoWER:
 
     @property
     def n_rollouts(self) -> int:
-        """Rollouts in the whole run."""
-        return self.n_iter + 1
+        """Rollouts in the whole run: the initial one, batch_size per exploring iteration, the best."""
+        return (self.n_iter - 1) * self.batch_size + 2
 
     @property
     def done(self) -> bool:
@@ -140,40 +147,80 @@ class PoWER:
     def best(self) -> EliteEntry | None:
         return self.elite[0] if self.elite else None
 
+    def iteration_of(self, index: int) -> int:
+        """The (1-based) iteration of rollout ``index``; the final rollout counts as n_iter + 1."""
+        if index == 0:
+            return 1
+        if index == self.n_rollouts - 1:
+            return self.n_iter + 1
+        return 1 + -(-index // self.batch_size)
+
+    @property
+    def iterations_done(self) -> int:
+        """Iterations whose every rollout has been told."""
+        if self.n_told == 0:
+            return 0
+        last = self.iteration_of(self.n_told - 1)
+        return last if self.n_told == self.n_rollouts or self.iteration_of(self.n_told) > last else last - 1
+
+    def ask_batch(self) -> list[Candidate]:
+        """The rollouts of the current iteration that have not been told yet, in index order.
+
+        They all explore around the same mean, so they may run side by side; their results
+        must be told in index order.
+        """
+        if self.done:
+            raise EvopolError("the run is complete: no rollout left to ask for")
+        iteration = self.iteration_of(self.n_told)
+        indices = range(self.n_told, self.n_rollouts)
+        return [self._candidate(i) for i in indices if self.iteration_of(i) == iteration]
+
     def ask(self) -> Candidate:
         """The next rollout to execute. Asking twice without a tell returns the same one."""
         if self.done:
             raise EvopolError("the run is complete: no rollout left to ask for")
-        if self._pending is not None:
-            return self._pending
-        index = self.n_told
-        noiseless = index in (0, self.n_iter)
+        return self._candidate(self.n_told)
+
+    def _candidate(self, index: int) -> Candidate:
+        if index in self._pending:
+            return self._pending[index]
+        final = index == self.n_rollouts - 1
         if index == 0:
             raw = self.mean
-        elif index == self.n_iter:
+        elif final:
             raw = self.best.params
         else:
             raw = self.mean + exploration_noise(self.seed, index, self.mean.shape) * np.sqrt(self.variance)
         n_clipped = int(np.count_nonzero((raw < 0.0) | (raw > 1.0)))
         params = self._tie(np.clip(raw, 0.0, 1.0))
         policies = tuple(SplinePolicy(row, self.cyclic) for row in params)
-        self._pending = Candidate(index, min(index, self.n_iter - 1) + 1, params, policies, noiseless, n_clipped)
-        return self._pending
+        candidate = Candidate(index, min(self.iteration_of(index), self.n_iter), params, policies,
+                              index == 0 or final, n_clipped)
+        self._pending[index] = candidate
+        return candidate
 
-    def tell(self, candidate: Candidate, reward: float) -> None:
-        """Take the reward of ``candidate`` (which must be the pending ask) and update."""
-        if self._pending is None or candidate.index != self._pending.index:
-            raise EvopolError("tell() must answer the last ask()")
+    def tell(self, candidate: Candidate, reward: float) -> bool:
+        """Take the reward of ``candidate`` (the next rollout in index order) and update.
+
+        Returns True when this completed an iteration: then the mean and the variance were
+        updated, and the schedule may grow the policy.
+        """
+        if candidate.index != self.n_told or self._pending.get(candidate.index) is not candidate:
+            raise EvopolError(f"tell() expects rollout {self.n_told} as asked, got rollout {candidate.index}")
         if not (math.isfinite(reward) and reward > 0.0):
             raise EvopolError(f"PoWER needs positive rewards; rollout {candidate.index} returned {reward!r}")
-        self._pending = None
+        del self._pending[candidate.index]
+        iteration = self.iteration_of(self.n_told)
         self.n_told += 1
         self._admit(EliteEntry(candidate.index, float(reward), candidate.params))
+        if not self.done and self.iteration_of(self.n_told) == iteration:
+            return False
         self.best_history = (self.best_history + [self.best.reward])[-HISTORY:]
         weights = np.array([e.reward for e in self.elite])
         deltas = np.stack([e.params for e in self.elite]) - self.mean
         self.mean = self._tie(self.mean + np.tensordot(weights, deltas, axes=1) / weights.sum())
         self.variance = self.variance * self.decay
+        return True
 
     def _admit(self, entry: EliteEntry) -> None:
         # Stable: among equal rewards the earlier rollout ranks first.
@@ -198,7 +245,7 @@ class PoWER:
             elite.append(EliteEntry(e.index, e.reward, params))
             regrown.append(Regrowth(e.index, n_knots, params, error))
         self.elite = elite
-        self.last_grown = self.n_told
+        self.last_grown = self.iterations_done
         return regrown
 
     def _evolve_rows(self, params: np.ndarray, n_knots: int) -> tuple[np.ndarray, float]:
@@ -221,6 +268,7 @@ class PoWER:
             "sigma": self.sigma,
             "decay": self.decay,
             "cyclic": self.cyclic,
+            "batch_size": self.batch_size,
             "mean": self.mean.tolist(),
             "variance": self.variance.tolist(),
             "elite": [{"index": e.index, "reward": e.reward, "params": e.params.tolist()} for e in self.elite],
@@ -235,7 +283,7 @@ class PoWER:
         mean = np.array(state["mean"], dtype=float)
         self = cls(seed=state["seed"], n_iter=state["n_iter"], sigma=state["sigma"], variance=0.0,
                    decay=state["decay"], initial=mean, n_knots=mean.shape[1], dims=mean.shape[0],
-                   cyclic=state["cyclic"])
+                   cyclic=state["cyclic"], batch_size=state.get("batch_size", 1))
         self.variance = np.array(state["variance"], dtype=float)
         self.elite = [EliteEntry(e["index"], e["reward"], np.array(e["params"], dtype=float)) for e in state["elite"]]
         self.n_told = state["n_told"]
