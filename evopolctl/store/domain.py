@@ -1,0 +1,147 @@
+"""Domain objects of the rollout store: what goes in and what comes out, never ORM rows.
+
+The store hands these frozen dataclasses to its callers, so code that reads runs and rollouts
+depends on this module only, never on the database schema (:mod:`evopolctl.store.models`).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from datetime import datetime
+from enum import Enum
+from typing import Any
+
+import numpy as np
+
+
+class RunStatus(str, Enum):
+    """Life cycle of a run: ``running`` while ``learn`` works on it, then one of the others."""
+
+    RUNNING = "running"
+    INTERRUPTED = "interrupted"
+    FINISHED = "finished"
+    FAILED = "failed"
+
+
+class RolloutStatus(str, Enum):
+    """How a rollout ended: ``ok``, ``aborted`` (fall, limit, fault; with a reason), ``failed``."""
+
+    OK = "ok"
+    ABORTED = "aborted"
+    FAILED = "failed"
+
+
+@dataclass(frozen=True)
+class RunInfo:
+    """One run as stored.
+
+    ``n_rollouts``, ``best_reward``, ``best_rollout`` (an index) and ``resolution`` (the number
+    of knots of the latest rollout) are kept on the run's row and updated by every
+    :meth:`~evopolctl.store.store.RolloutStore.record`, in the same transaction. Only rollouts
+    with status ``ok`` compete for best.
+    """
+
+    run_id: int
+    name: str
+    task: str
+    status: RunStatus
+    config: dict[str, Any]
+    config_hash: str
+    seed: int
+    code_version: str
+    host: str
+    created_at: datetime
+    updated_at: datetime
+    n_rollouts: int
+    best_reward: float | None
+    best_rollout: int | None
+    resolution: int | None
+
+
+@dataclass(frozen=True)
+class RolloutRecord:
+    """One rollout as the learning loop hands it to ``record()``.
+
+    Parameters
+    ----------
+    index
+        Position in the run, 0, 1, 2, ...; must be the run's next index.
+    iteration
+        The learner's iteration that produced it.
+    resolution
+        Number of knots; equals ``knots.shape[-1]``.
+    knots
+        Policy values at the knots, shape ``(K,)`` or ``(D, K)`` for multi-dimensional
+        policies; finite.
+    reward
+        Finite for an ``ok`` rollout; a non-finite reward of an aborted or failed one is
+        stored as NULL and read back as NaN.
+    traces
+        Named numeric arrays (bool, int, uint, float, complex) of any shape.
+    """
+
+    index: int
+    iteration: int
+    resolution: int
+    knots: np.ndarray
+    reward: float
+    status: RolloutStatus = RolloutStatus.OK
+    reason: str | None = None
+    energy: float | None = None
+    executor: str = "none"
+    duration_s: float = 0.0
+    metrics: dict[str, Any] = field(default_factory=dict)
+    traces: Mapping[str, np.ndarray] = field(default_factory=dict)
+    noiseless: bool = False
+
+
+@dataclass(frozen=True)
+class Rollout:
+    """One stored rollout: a :class:`RolloutRecord` without its traces' data.
+
+    ``trace_names`` lists the stored traces, in the order they were given; read them with
+    :meth:`~evopolctl.store.store.RolloutStore.traces`. ``knots`` is read-only.
+    """
+
+    run_id: int
+    index: int
+    iteration: int
+    resolution: int
+    knots: np.ndarray
+    reward: float
+    status: RolloutStatus
+    reason: str | None
+    energy: float | None
+    executor: str
+    duration_s: float
+    metrics: dict[str, Any]
+    noiseless: bool
+    created_at: datetime
+    trace_names: tuple[str, ...]
+
+
+@dataclass(frozen=True)
+class Reparametrization:
+    """A stored rollout's policy re-fitted at another resolution when the learner grew.
+
+    Parameters
+    ----------
+    rollout_index
+        Index of the re-parametrized rollout, in the same run; stored rollouts keep the knots
+        they were executed with.
+    resolution
+        Number of knots of the refit; equals ``knots.shape[-1]``.
+    knots
+        The refit's knot values, shape ``(L,)`` or ``(D, L)``.
+    error
+        The refit error reported by ``evolve()``.
+    iteration
+        The learner's iteration at which the grow happened.
+    """
+
+    rollout_index: int
+    resolution: int
+    knots: np.ndarray
+    error: float
+    iteration: int
