@@ -1,0 +1,268 @@
+"""Where the store lives and which schema it has: URLs, engines, alembic migrations.
+
+Everything that opens a database goes through :func:`open_engine` (checks the schema) or
+:func:`upgrade` (migrates it), so SQLite's settings and the version checks live here only.
+"""
+
+from __future__ import annotations
+
+import os
+import re
+from collections.abc import Iterator
+from contextlib import contextmanager
+from pathlib import Path
+
+from alembic import command
+from alembic.config import Config
+from alembic.runtime.migration import MigrationContext
+from alembic.script import ScriptDirectory
+from alembic.util import CommandError
+from sqlalchemy import Connection, Engine, create_engine, event, inspect
+from sqlalchemy.engine import URL, make_url
+from sqlalchemy.exc import ArgumentError, NoSuchModuleError, SQLAlchemyError
+
+from evopolctl.errors import SchemaVersionError, StoreInputError
+
+#: The default database, relative to the current directory.
+DEFAULT_DB = "runs/evopol.db"
+#: The environment variable that names the database when ``--db`` is not given.
+ENV_VAR = "EVOPOL_DB"
+#: alembic's version table, named so it cannot collide with another tool's in a shared database.
+VERSION_TABLE = "evopolctl_alembic_version"
+#: How long a SQLite connection waits for another writer's lock before giving up.
+BUSY_TIMEOUT_S = 30.0
+#: Execution option that makes a SQLite transaction take the write lock at BEGIN.
+WRITE = "evopolctl_write"
+#: WAL pages (of 4 KiB) after which a commit copies the WAL into the database: 64 MiB, about
+#: 80 rollouts with 768 KB of traces. Each checkpoint costs two fsyncs; SQLite's default of
+#: 1000 pages paid them every 5 such rollouts, the larger part of record()'s mean time.
+WAL_CHECKPOINT_PAGES = 16384
+
+MIGRATIONS = Path(__file__).with_name("migrations")
+_URL_SCHEME = re.compile(r"^[A-Za-z][A-Za-z0-9+.\-]*://")
+
+
+def resolve_url(db: str | None) -> str:
+    """The SQLAlchemy URL of a ``--db`` value.
+
+    Parameters
+    ----------
+    db
+        None for the environment variable ``EVOPOL_DB``, or else :data:`DEFAULT_DB`; a plain
+        path (to a SQLite file, made absolute against the current directory); or a URL
+        (``scheme://...``), which passes through.
+    """
+    return _url(db).render_as_string(hide_password=False)
+
+
+def _url(db: str | None) -> URL:
+    if db is None:
+        db = os.environ.get(ENV_VAR) or DEFAULT_DB
+    if not db.strip():
+        raise StoreInputError("the database path or URL is empty")
+    if _URL_SCHEME.match(db):
+        try:
+            return make_url(db)
+        except ArgumentError as exc:
+            raise StoreInputError(f"not a database URL: {db!r} ({exc})") from exc
+    return URL.create("sqlite", database=os.path.abspath(os.path.expanduser(db)))
+
+
+def sqlite_path(url: URL) -> Path | None:
+    """The file of a SQLite URL; None for other databases and in-memory SQLite."""
+    database = url.database
+    if url.get_backend_name() != "sqlite" or not database or database == ":memory:":
+        return None
+    return None if database.startswith("file:") else Path(database)
+
+
+def describe(url: URL) -> str:
+    """How messages name a database: a SQLite file's path, else the URL without password."""
+    path = sqlite_path(url)
+    return str(path) if path else url.render_as_string(hide_password=True)
+
+
+def make_engine(url: URL, *, create: bool) -> Engine:
+    """An engine for ``url``; a SQLite one is set up for one writer and concurrent readers.
+
+    Parameters
+    ----------
+    create
+        Whether a missing SQLite file (and its folder) may be created.
+
+    Raises
+    ------
+    StoreInputError
+        When the SQLite file is missing (and ``create`` is false) or is a folder, or the URL
+        names an unknown dialect or a driver that is not installed.
+    """
+    path = sqlite_path(url)
+    if path is not None:
+        if path.is_dir():
+            raise StoreInputError(f"{path} is a folder, not a database")
+        if not path.exists():
+            if not create:
+                raise StoreInputError(f"no database at {path}")
+            try:
+                path.parent.mkdir(parents=True, exist_ok=True)
+            except OSError as exc:
+                raise StoreInputError(f"cannot create the folder of {path}: {exc}") from exc
+    try:
+        engine = create_engine(url)
+    except (ArgumentError, NoSuchModuleError, ImportError) as exc:
+        raise StoreInputError(f"cannot use database {describe(url)}: {exc}") from exc
+    if url.get_backend_name() == "sqlite":
+        event.listen(engine, "connect", _sqlite_connect)
+        event.listen(engine, "begin", _sqlite_begin)
+    return engine
+
+
+def _sqlite_connect(dbapi_connection, _record) -> None:
+    # pysqlite's legacy mode would not BEGIN before SELECTs; SQLAlchemy emits BEGIN instead.
+    dbapi_connection.isolation_level = None
+    cursor = dbapi_connection.cursor()
+    cursor.execute(f"PRAGMA busy_timeout = {int(BUSY_TIMEOUT_S * 1000)}")
+    cursor.execute("PRAGMA foreign_keys = ON")
+    # WAL: readers never block the writer, nor it them. NORMAL: a commit does not wait for
+    # fsync; a power cut may undo the commits since the last checkpoint, a crash or kill of
+    # the process none, and neither breaks a transaction apart.
+    cursor.execute("PRAGMA journal_mode = WAL")
+    cursor.execute("PRAGMA synchronous = NORMAL")
+    cursor.execute(f"PRAGMA wal_autocheckpoint = {WAL_CHECKPOINT_PAGES}")
+    cursor.close()
+
+
+def _sqlite_begin(connection: Connection) -> None:
+    # A writer takes the lock at BEGIN, where the busy timeout applies; a deferred transaction
+    # that reads first fails at once if another writer committed meanwhile.
+    immediate = connection.get_execution_options().get(WRITE, False)
+    connection.exec_driver_sql("BEGIN IMMEDIATE" if immediate else "BEGIN")
+
+
+def alembic_config(connection: Connection | None = None) -> Config:
+    """alembic's configuration of the store's migrations (no alembic.ini involved)."""
+    config = Config()
+    config.set_main_option("script_location", str(MIGRATIONS))
+    config.attributes["connection"] = connection
+    return config
+
+
+def head_revision() -> str:
+    """The schema revision this evopolctl writes."""
+    head = ScriptDirectory.from_config(alembic_config()).get_current_head()
+    assert head is not None, "the store has no migrations"
+    return head
+
+
+def _current_revision(connection: Connection) -> str | None:
+    """The database's revision; None when it has no version table (a new database)."""
+    if not inspect(connection).has_table(VERSION_TABLE):
+        tables = inspect(connection).get_table_names()
+        if tables:
+            raise StoreInputError(
+                f"not an evopolctl store: it has tables ({', '.join(sorted(tables))}) "
+                f"but no {VERSION_TABLE} table"
+            )
+        return None
+    return MigrationContext.configure(
+        connection, opts={"version_table": VERSION_TABLE}
+    ).get_current_revision()
+
+
+def _is_known(revision: str) -> bool:
+    try:
+        return ScriptDirectory.from_config(alembic_config()).get_revision(revision) is not None
+    except CommandError:
+        return False
+
+
+def _newer_error(where: str, revision: str) -> SchemaVersionError:
+    return SchemaVersionError(
+        f"{where}: database schema {revision} was written by a newer evopolctl "
+        f"(this one knows schemas up to {head_revision()}); upgrade evopolctl to use it"
+    )
+
+
+@contextmanager
+def _connection(url: URL, *, create: bool, write: bool) -> Iterator[Connection]:
+    """One transaction on a fresh engine; database errors become :class:`StoreInputError`."""
+    engine = make_engine(url, create=create)
+    try:
+        with engine.connect().execution_options(**{WRITE: write}) as connection:
+            with connection.begin():
+                yield connection
+    except SQLAlchemyError as exc:
+        raise StoreInputError(
+            f"{describe(url)} cannot be used as a database: {getattr(exc, 'orig', None) or exc}"
+        ) from exc
+    finally:
+        engine.dispose()
+
+
+def open_engine(db: str | None, *, create: bool) -> tuple[Engine, URL]:
+    """An engine on a database at this evopolctl's schema, created there if new and allowed.
+
+    Raises
+    ------
+    StoreInputError
+        The database does not exist (and ``create`` is false), is not a database, or holds
+        other tables but no evopolctl schema.
+    SchemaVersionError
+        Its schema is older (``evopolctl db upgrade`` migrates it) or newer than this
+        evopolctl's.
+    """
+    url = _url(db)
+    where, head = describe(url), head_revision()
+    with _connection(url, create=create, write=False) as connection:
+        current = _current_revision(connection)
+    if current is None:
+        if not create:
+            raise StoreInputError(f"{where} holds no evopolctl store yet")
+        upgrade(db)
+    elif current != head:
+        if not _is_known(current):
+            raise _newer_error(where, current)
+        raise SchemaVersionError(
+            f"{where}: database schema {current} is older than this evopolctl's {head}; "
+            "run `evopolctl db upgrade` (with the same --db) to migrate it"
+        )
+    return make_engine(url, create=False), url
+
+
+def upgrade(db: str | None) -> tuple[str | None, str]:
+    """Migrate a database to this evopolctl's schema, creating it if new.
+
+    Returns
+    -------
+    tuple
+        (the revision before, None for a new database; the revision now).
+
+    Raises
+    ------
+    StoreInputError
+        Not a database, or one with other tables but no evopolctl schema.
+    SchemaVersionError
+        Its schema is newer than this evopolctl's.
+    """
+    url = _url(db)
+    head = head_revision()
+    with _connection(url, create=True, write=True) as connection:
+        current = _current_revision(connection)
+        if current is not None and not _is_known(current):
+            raise _newer_error(describe(url), current)
+        if current != head:
+            command.upgrade(alembic_config(connection), "head")
+    return current, head
+
+
+def schema_revision(db: str | None) -> str | None:
+    """The database's schema revision; None for a new database or a missing SQLite file.
+
+    Reads only: creates no file.
+    """
+    url = _url(db)
+    path = sqlite_path(url)
+    if path is not None and not path.exists():
+        return None
+    with _connection(url, create=False, write=False) as connection:
+        return _current_revision(connection)

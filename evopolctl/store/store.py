@@ -1,0 +1,564 @@
+"""RolloutStore: the only door to the database of runs, rollouts, traces and learner states.
+
+The store knows nothing of tasks or learners: it takes and returns the dataclasses of
+:mod:`evopolctl.store.domain`. Every database access runs in :meth:`RolloutStore._session`,
+one transaction each, and SQLAlchemy's errors leave it as the project's exceptions.
+"""
+
+from __future__ import annotations
+
+import math
+import operator
+import socket
+import uuid
+from collections.abc import Iterator, Mapping, Sequence
+from contextlib import contextmanager
+from datetime import datetime, timezone
+from typing import Any
+
+import numpy as np
+from sqlalchemy import Select, bindparam, case, delete, insert, or_, select, update
+from sqlalchemy.exc import IntegrityError, OperationalError, SQLAlchemyError
+from sqlalchemy.orm import Session, sessionmaker
+
+import evopolctl
+from evopolctl.errors import RunNotFound, StoreError, StoreInputError
+from evopolctl.store import codec
+from evopolctl.store.database import (
+    BUSY_TIMEOUT_S,
+    DEFAULT_DB,
+    WRITE,
+    describe,
+    open_engine,
+    resolve_url,
+    schema_revision,
+    upgrade,
+)
+from evopolctl.store.domain import (
+    Reparametrization,
+    Rollout,
+    RolloutRecord,
+    RolloutStatus,
+    RunInfo,
+    RunStatus,
+)
+from evopolctl.store.errors import DuplicateRunName, RolloutIndexConflict, RolloutNotFound
+from evopolctl.store.models import (
+    LearnerStateModel,
+    ReparametrizationModel,
+    RolloutModel,
+    RunModel,
+    TraceModel,
+)
+
+__all__ = ["DEFAULT_DB", "RolloutStore", "resolve_url", "schema_revision", "upgrade"]
+
+_SEED_RANGE = range(-(2**63), 2**63)  # BIGINT
+
+# record()'s statements, built once: building a SQLAlchemy statement costs more than running it.
+_RUNS = RunModel.__table__
+_INSERT_ROLLOUT = insert(RolloutModel.__table__).returning(RolloutModel.__table__.c.id)
+_INSERT_TRACE = insert(TraceModel.__table__)
+_INSERT_STATE = insert(LearnerStateModel.__table__)
+_INSERT_REFIT = insert(ReparametrizationModel.__table__)
+# Advances the run by one rollout; matches no row unless the rollout's index is the next one.
+_ADVANCE = (
+    update(_RUNS)
+    .where(_RUNS.c.id == bindparam("run"), _RUNS.c.n_rollouts == bindparam("index"))
+    .values(n_rollouts=bindparam("count"), updated_at=bindparam("now"),
+            resolution=bindparam("knots_now"))
+)
+# The same for an ok rollout, which competes for best. All SET expressions see the row before
+# the update, so both compare against the old best.
+_BETTER = or_(_RUNS.c.best_reward.is_(None), _RUNS.c.best_reward < bindparam("reward"))
+_ADVANCE_BEST = _ADVANCE.values(
+    best_reward=case((_BETTER, bindparam("reward")), else_=_RUNS.c.best_reward),
+    best_rollout=case((_BETTER, bindparam("index")), else_=_RUNS.c.best_rollout),
+)
+
+
+class RolloutStore:
+    """Runs, their rollouts with traces, learner states and re-parametrizations.
+
+    Parameters
+    ----------
+    db
+        A SQLite path or SQLAlchemy URL; None for ``EVOPOL_DB`` or ``runs/evopol.db``
+        (see :func:`~evopolctl.store.database.resolve_url`).
+    create
+        Whether a new database (or missing SQLite file, and its folder) is created at the
+        current schema. Reading commands pass False: a missing file is then an error.
+
+    Raises
+    ------
+    StoreInputError
+        Not a database, a missing file with ``create=False``, or a database of other tables.
+    SchemaVersionError
+        The database's schema is older (``evopolctl db upgrade``) or newer than this code's.
+    """
+
+    def __init__(self, db: str | None = None, *, create: bool = True):
+        self._engine, url = open_engine(db, create=create)
+        self.location = describe(url)
+        #: The resolved URL, password included, for worker processes that open the same store.
+        self.url = url.render_as_string(hide_password=False)
+        self._sessions = sessionmaker(self._engine)
+
+    def close(self) -> None:
+        """Release the database's connections."""
+        self._engine.dispose()
+
+    def __enter__(self) -> RolloutStore:
+        return self
+
+    def __exit__(self, *exc_info: object) -> None:
+        self.close()
+
+    def __repr__(self) -> str:
+        return f"RolloutStore({self.location!r})"
+
+    @contextmanager
+    def _session(self, *, write: bool = False) -> Iterator[Session]:
+        """One transaction: committed when the block ends, rolled back when it raises."""
+        try:
+            with self._sessions.begin() as session:
+                if write:
+                    session.connection(execution_options={WRITE: True})
+                yield session
+        except SQLAlchemyError as exc:
+            raise self._error(exc) from exc
+
+    def _error(self, exc: SQLAlchemyError) -> StoreError:
+        cause = getattr(exc, "orig", None) or exc
+        if isinstance(exc, OperationalError) and "locked" in str(cause):
+            return StoreError(
+                f"{self.location} is locked: another process kept it busy for more than "
+                f"{BUSY_TIMEOUT_S:g} s ({cause})"
+            )
+        return StoreError(f"{self.location}: {cause}")
+
+    # -- runs ----------------------------------------------------------------------------
+
+    def create_run(
+        self, *, name: str | None, task: str, config: dict, config_hash: str, seed: int
+    ) -> RunInfo:
+        """Create a run with status ``running`` and no rollouts.
+
+        Parameters
+        ----------
+        name
+            Unique, not all digits (those are run ids); None names the run
+            ``f"{task}-{run_id}"``.
+        config
+            The experiment's configuration, stored as JSON.
+
+        Raises
+        ------
+        DuplicateRunName
+            Another run has the name.
+        StoreInputError
+            An empty or all-digit name, an empty task, a seed outside 64 bits, a config that
+            is not JSON.
+        """
+        if name is not None and (not name or (name.isascii() and name.isdigit())):
+            raise StoreInputError(f"run name {name!r}: give a name that is not empty or a number")
+        if not task:
+            raise StoreInputError("a run needs a task name")
+        seed = operator.index(seed)
+        if seed not in _SEED_RANGE:
+            raise StoreInputError(f"seed {seed} does not fit in 64 bits")
+        now = _now()
+        row = {
+            "name": name if name is not None else f"unnamed-{uuid.uuid4().hex}",
+            "task": task,
+            "status": RunStatus.RUNNING.value,
+            "config": codec.to_json(dict(config), "run config"),
+            "config_hash": str(config_hash),
+            "seed": seed,
+            "code_version": evopolctl.__version__,
+            "host": socket.gethostname(),
+            "created_at": now,
+            "updated_at": now,
+            "n_rollouts": 0,
+        }
+        with self._session(write=True) as s:
+            try:
+                run_id = s.execute(insert(RunModel).returning(RunModel.id), row).scalar_one()
+                if name is None:
+                    name = f"{task}-{run_id}"
+                    s.execute(update(RunModel).where(RunModel.id == run_id).values(name=name))
+            except IntegrityError:
+                raise DuplicateRunName(
+                    f"a run named {name!r} exists in {self.location}; choose another name"
+                ) from None
+            return _run_info(self._run_row(s, run_id))
+
+    def get_run(self, ref: int | str) -> RunInfo:
+        """A run by id (an int or a digit string) or by name.
+
+        Raises
+        ------
+        RunNotFound
+            No run has that id or name.
+        """
+        with self._session() as s:
+            if isinstance(ref, str) and not (ref.isascii() and ref.isdigit()):
+                row = s.scalars(select(RunModel).where(RunModel.name == ref)).one_or_none()
+                if row is None:
+                    raise RunNotFound(f"no run named {ref!r} in {self.location}")
+                return _run_info(row)
+            return _run_info(self._run_row(s, int(ref)))
+
+    def list_runs(self) -> list[RunInfo]:
+        """All runs, oldest first."""
+        with self._session() as s:
+            return [_run_info(row) for row in s.scalars(select(RunModel).order_by(RunModel.id))]
+
+    def set_status(self, run_id: int, status: RunStatus | str) -> None:
+        """Set a run's status (``running``, ``interrupted``, ``finished``, ``failed``)."""
+        status = _enum(RunStatus, status, "run status")
+        with self._session(write=True) as s:
+            result = s.execute(
+                update(RunModel)
+                .where(RunModel.id == run_id)
+                .values(status=status.value, updated_at=_now())
+            )
+            if result.rowcount == 0:
+                raise self._run_not_found(run_id)
+
+    def delete_run(self, run_id: int) -> None:
+        """Delete a run with all its rollouts, traces, states and re-parametrizations."""
+        with self._session(write=True) as s:
+            # The foreign keys cascade (SQLite's are switched on in database.py).
+            if s.execute(delete(RunModel).where(RunModel.id == run_id)).rowcount == 0:
+                raise self._run_not_found(run_id)
+
+    def _run_row(self, s: Session, run_id: int) -> RunModel:
+        row = s.get(RunModel, run_id)
+        if row is None:
+            raise self._run_not_found(run_id)
+        return row
+
+    def _run_not_found(self, run_id: int) -> RunNotFound:
+        return RunNotFound(f"no run with id {run_id} in {self.location}")
+
+    # -- writing rollouts ----------------------------------------------------------------
+
+    def record(
+        self,
+        run_id: int,
+        rollout: RolloutRecord,
+        state: Mapping[str, Any],
+        reparametrizations: Sequence[Reparametrization] = (),
+    ) -> None:
+        """Store a rollout and the learner state it produced, in one transaction.
+
+        The rollout, its traces, ``state``, the ``reparametrizations`` and the run's
+        ``n_rollouts``, ``best_*`` and ``resolution`` are written together or not at all.
+
+        Parameters
+        ----------
+        rollout
+            Its ``index`` must be the run's ``n_rollouts``.
+        state
+            The learner's whole state, stored as JSON (numpy arrays become lists, numpy
+            scalars numbers; floats exact). :meth:`latest_state` returns it.
+        reparametrizations
+            Re-fits of rollouts of this run (this one included) made by a grow.
+
+        Raises
+        ------
+        RolloutIndexConflict
+            ``rollout.index`` is not the run's next index (a doubled or skipped rollout).
+        RunNotFound
+            No such run.
+        StoreInputError
+            A value that cannot be stored (checked before anything is written).
+        """
+        row = _rollout_row(rollout)
+        traces = [
+            codec.encode_trace(f"trace {_trace_name(name)!r}", value)
+            for name, value in rollout.traces.items()
+        ]
+        state_json = codec.to_json(dict(state), "learner state")
+        refits = [_refit_row(r) for r in reparametrizations]
+        now = _now()
+        with self._session(write=True) as s:
+            # Advancing n_rollouts only from the expected index serialises writers on the run
+            # row: a doubled rollout finds the count moved and writes nothing.
+            advance = {"run": run_id, "index": row["idx"], "count": row["idx"] + 1,
+                       "now": now, "knots_now": row["resolution"], "reward": row["reward"]}
+            ok = row["status"] == RolloutStatus.OK.value
+            if s.execute(_ADVANCE_BEST if ok else _ADVANCE, advance).rowcount == 0:
+                raise self._index_conflict(s, run_id, row["idx"])
+            rollout_id = s.execute(
+                _INSERT_ROLLOUT, {**row, "run_id": run_id, "created_at": now}
+            ).scalar_one()
+            if traces:
+                s.execute(_INSERT_TRACE, [
+                    {"rollout_id": rollout_id, "name": name, "dtype": t.dtype,
+                     "shape": codec.to_json(t.shape, "trace shape"), "codec": t.codec,
+                     "data": t.data, "checksum": t.checksum}
+                    for name, t in zip(rollout.traces, traces)
+                ])
+            s.execute(_INSERT_STATE, {"rollout_id": rollout_id, "state": state_json})
+            if refits:
+                ids = self._rollout_ids(s, run_id, {index for index, _ in refits})
+                s.execute(_INSERT_REFIT, [
+                    {**columns, "rollout_id": ids[index]} for index, columns in refits
+                ])
+
+    def _index_conflict(self, s: Session, run_id: int, index: int) -> StoreError:
+        n = self._run_row(s, run_id).n_rollouts
+        return RolloutIndexConflict(
+            f"run {run_id} has {n} rollouts, so the next is index {n}, not {index}: "
+            + ("that rollout is stored already" if index < n else "rollouts would be skipped")
+        )
+
+    def _rollout_ids(self, s: Session, run_id: int, indices: set[int]) -> dict[int, int]:
+        ids = dict(s.execute(
+            select(RolloutModel.idx, RolloutModel.id)
+            .where(RolloutModel.run_id == run_id, RolloutModel.idx.in_(indices))
+        ).all())
+        missing = sorted(indices - ids.keys())
+        if missing:
+            raise RolloutNotFound(f"run {run_id} has no rollout {missing[0]}")
+        return ids
+
+    # -- reading rollouts ----------------------------------------------------------------
+
+    def latest_state(self, run_id: int) -> dict | None:
+        """The learner state stored with the run's last rollout; None before the first."""
+        with self._session() as s:
+            text = s.scalars(
+                select(LearnerStateModel.state)
+                .join(RolloutModel, LearnerStateModel.rollout_id == RolloutModel.id)
+                .where(RolloutModel.run_id == run_id)
+                .order_by(RolloutModel.idx.desc())
+                .limit(1)
+            ).first()
+            if text is None:
+                self._run_row(s, run_id)
+                return None
+            return codec.from_json(text)
+
+    def rollouts(self, run_id: int, *, best: int | None = None, start: int = 0) -> list[Rollout]:
+        """A run's rollouts from index ``start`` on, by index.
+
+        Parameters
+        ----------
+        best
+            If given, only the ``best`` ok rollouts with the highest rewards, best first
+            (ties by index).
+        """
+        query = select(RolloutModel).where(RolloutModel.run_id == run_id)
+        if start:
+            query = query.where(RolloutModel.idx >= start)
+        if best is None:
+            query = query.order_by(RolloutModel.idx)
+        else:
+            if operator.index(best) < 0:
+                raise StoreInputError(f"best must be a count of rollouts, got {best}")
+            query = (
+                query.where(RolloutModel.status == RolloutStatus.OK.value,
+                            RolloutModel.reward.is_not(None))
+                .order_by(RolloutModel.reward.desc(), RolloutModel.idx)
+                .limit(best)
+            )
+        with self._session() as s:
+            self._run_row(s, run_id)
+            return self._with_trace_names(s, query)
+
+    def rollout(self, run_id: int, index: int) -> Rollout:
+        """One rollout of a run.
+
+        Raises
+        ------
+        RolloutNotFound, RunNotFound
+        """
+        query = select(RolloutModel).where(RolloutModel.run_id == run_id, RolloutModel.idx == index)
+        with self._session() as s:
+            found = self._with_trace_names(s, query)
+            if not found:
+                raise self._rollout_not_found(s, run_id, index)
+            return found[0]
+
+    def _with_trace_names(self, s: Session, query: Select) -> list[Rollout]:
+        rows = s.scalars(query).all()
+        names: dict[int, list[str]] = {row.id: [] for row in rows}
+        if rows:
+            ids = query.with_only_columns(RolloutModel.id)
+            for rollout_id, name in s.execute(
+                select(TraceModel.rollout_id, TraceModel.name)
+                .where(TraceModel.rollout_id.in_(ids))
+                .order_by(TraceModel.id)
+            ):
+                names[rollout_id].append(name)
+        return [_rollout(row, tuple(names[row.id])) for row in rows]
+
+    def _rollout_not_found(self, s: Session, run_id: int, index: int) -> RolloutNotFound:
+        n = self._run_row(s, run_id).n_rollouts
+        return RolloutNotFound(
+            f"run {run_id} has no rollout {index}; its rollouts are 0 to {n - 1}"
+            if n else f"run {run_id} has no rollout {index}; it has no rollouts yet"
+        )
+
+    def traces(
+        self, run_id: int, index: int, names: Sequence[str] | None = None
+    ) -> dict[str, np.ndarray]:
+        """A rollout's traces (all, or those named), each verified against its checksum.
+
+        Raises
+        ------
+        TraceCorrupted
+            A trace's bytes do not match its checksum; the message names the trace.
+        StoreInputError
+            A name the rollout has no trace of; also RolloutNotFound and RunNotFound.
+        """
+        with self._session() as s:
+            rollout_id = s.scalars(
+                select(RolloutModel.id).where(RolloutModel.run_id == run_id, RolloutModel.idx == index)
+            ).one_or_none()
+            if rollout_id is None:
+                raise self._rollout_not_found(s, run_id, index)
+            query = select(TraceModel).where(TraceModel.rollout_id == rollout_id)
+            if names is not None:
+                query = query.where(TraceModel.name.in_(list(names)))
+            rows = {row.name: row for row in s.scalars(query.order_by(TraceModel.id))}
+            missing = [n for n in names or () if n not in rows]
+            if missing:
+                stored = s.scalars(
+                    select(TraceModel.name).where(TraceModel.rollout_id == rollout_id)
+                ).all()
+                raise StoreInputError(
+                    f"rollout {index} of run {run_id} has no trace {missing[0]!r} "
+                    f"(it has: {', '.join(stored) or 'none'})"
+                )
+            return {
+                name: codec.decode_trace(
+                    f"trace {name!r} of rollout {index} of run {run_id}", rows[name].dtype,
+                    tuple(codec.from_json(rows[name].shape)), rows[name].codec,
+                    rows[name].data, rows[name].checksum,
+                )
+                for name in (rows if names is None else names)
+            }
+
+    def reparametrizations(self, run_id: int) -> list[Reparametrization]:
+        """A run's re-parametrizations, in the order they were recorded."""
+        with self._session() as s:
+            self._run_row(s, run_id)
+            return [
+                Reparametrization(
+                    rollout_index=index, resolution=p.resolution,
+                    knots=codec.knots_from_json(p.knots), error=p.error, iteration=p.iteration,
+                )
+                for p, index in s.execute(
+                    select(ReparametrizationModel, RolloutModel.idx)
+                    .join(RolloutModel, ReparametrizationModel.rollout_id == RolloutModel.id)
+                    .where(RolloutModel.run_id == run_id)
+                    .order_by(ReparametrizationModel.id)
+                )
+            ]
+
+
+# -- rows <-> domain objects ------------------------------------------------------------
+
+
+def _now() -> datetime:
+    return datetime.now(timezone.utc)
+
+
+def _utc(moment: datetime) -> datetime:
+    # SQLite keeps no time zone; the store writes UTC only.
+    return moment if moment.tzinfo else moment.replace(tzinfo=timezone.utc)
+
+
+def _enum(kind: type, value: Any, what: str) -> Any:
+    try:
+        return kind(value)
+    except ValueError:
+        raise StoreInputError(
+            f"{what} {value!r}: must be one of {', '.join(m.value for m in kind)}"
+        ) from None
+
+
+def _count(value: Any, what: str, least: int = 0) -> int:
+    try:
+        count = operator.index(value)
+    except TypeError:
+        raise StoreInputError(f"{what} must be an integer, got {value!r}") from None
+    if count < least:
+        raise StoreInputError(f"{what} must be at least {least}, got {count}")
+    return count
+
+
+def _finite_or_none(value: float | None) -> float | None:
+    return None if value is None or not math.isfinite(value) else float(value)
+
+
+def _trace_name(name: Any) -> str:
+    if not isinstance(name, str) or not 0 < len(name) <= 100:
+        raise StoreInputError(f"trace name {name!r}: must be a string of 1 to 100 characters")
+    return name
+
+
+def _rollout_row(r: RolloutRecord) -> dict[str, Any]:
+    """Validated column values of a rollout (all but run, id and time)."""
+    index = _count(r.index, "rollout index")
+    what = f"rollout {index}"
+    status = _enum(RolloutStatus, r.status, f"{what}: status")
+    reward = float(r.reward)
+    if status is RolloutStatus.OK and not math.isfinite(reward):
+        raise StoreInputError(f"{what}: an ok rollout needs a finite reward, got {reward}")
+    resolution = _count(r.resolution, f"{what}: resolution", least=1)
+    return {
+        "idx": index,
+        "iteration": _count(r.iteration, f"{what}: iteration"),
+        "resolution": resolution,
+        "knots": codec.knots_to_json(r.knots, resolution, what),
+        "reward": _finite_or_none(reward),
+        "status": status.value,
+        "reason": None if r.reason is None else str(r.reason),
+        "energy": _finite_or_none(r.energy),
+        "executor": str(r.executor),
+        "duration_s": float(r.duration_s),
+        "metrics": codec.to_json(dict(r.metrics), f"{what}: metrics"),
+        "noiseless": bool(r.noiseless),
+    }
+
+
+def _refit_row(p: Reparametrization) -> tuple[int, dict[str, Any]]:
+    """The re-parametrized rollout's index, and validated column values but the rollout's id."""
+    index = _count(p.rollout_index, "re-parametrization: rollout index")
+    what = f"re-parametrization of rollout {index}"
+    resolution = _count(p.resolution, f"{what}: resolution", least=1)
+    error = float(p.error)
+    if not math.isfinite(error):
+        raise StoreInputError(f"{what}: the error must be finite, got {error}")
+    return index, {
+        "iteration": _count(p.iteration, f"{what}: iteration"),
+        "resolution": resolution,
+        "knots": codec.knots_to_json(p.knots, resolution, what),
+        "error": error,
+    }
+
+
+def _run_info(row: RunModel) -> RunInfo:
+    return RunInfo(
+        run_id=row.id, name=row.name, task=row.task, status=RunStatus(row.status),
+        config=codec.from_json(row.config), config_hash=row.config_hash, seed=row.seed,
+        code_version=row.code_version, host=row.host, created_at=_utc(row.created_at),
+        updated_at=_utc(row.updated_at), n_rollouts=row.n_rollouts,
+        best_reward=row.best_reward, best_rollout=row.best_rollout, resolution=row.resolution,
+    )
+
+
+def _rollout(row: RolloutModel, trace_names: tuple[str, ...]) -> Rollout:
+    return Rollout(
+        run_id=row.run_id, index=row.idx, iteration=row.iteration, resolution=row.resolution,
+        knots=codec.knots_from_json(row.knots),
+        reward=math.nan if row.reward is None else row.reward,
+        status=RolloutStatus(row.status), reason=row.reason, energy=row.energy,
+        executor=row.executor, duration_s=row.duration_s, metrics=codec.from_json(row.metrics),
+        noiseless=row.noiseless, created_at=_utc(row.created_at), trace_names=trace_names,
+    )
