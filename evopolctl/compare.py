@@ -7,6 +7,7 @@ comparison can be summarised, reported and extended from the store alone.
 from __future__ import annotations
 
 import time
+from concurrent.futures import as_completed
 from typing import Callable
 
 import numpy as np
@@ -15,6 +16,7 @@ from evopolctl.config import Experiment
 from evopolctl.loop import RolloutEvent, fixed_variant, learn, start_run
 from evopolctl.store.domain import RunInfo
 from evopolctl.store.store import RolloutStore
+from evopolctl.workers import Backend, make_pool
 
 VARIANTS = ("fixed", "evolving")
 
@@ -26,16 +28,40 @@ def variants_of(experiment: Experiment) -> dict[str, Experiment]:
 
 def run_comparison(store: RolloutStore, experiment: Experiment, *, seeds: int, seed_base: int = 0,
                    source: str | None = None, group: str | None = None,
-                   on_rollout: Callable[[str, int, RolloutEvent], None] | None = None) -> dict:
-    """Learn every variant for seeds ``seed_base .. seed_base + seeds - 1``; return :func:`summarize`."""
+                   on_rollout: Callable[[str, int, RolloutEvent | None], None] | None = None,
+                   workers: int = 1, backend: Backend = Backend.LOCAL, address: str | None = None) -> dict:
+    """Learn every variant for seeds ``seed_base .. seed_base + seeds - 1``; return :func:`summarize`.
+
+    All runs are created first, so their ids do not depend on the worker count. With one
+    worker they are learned here, one after another, and ``on_rollout(variant, seed, event)``
+    follows every rollout; with more, each run is learned whole by a worker process (which
+    opens the store by its URL) and ``on_rollout(variant, seed, None)`` follows each run.
+    """
     group = group or f"{experiment.name or experiment.task.kind}-compare-{int(time.time() * 1000)}"
+    planned = []
     for variant, exp in variants_of(experiment).items():
         for seed in range(seed_base, seed_base + seeds):
             run = start_run(store, exp, seed=seed, name=f"{group}-{variant}-s{seed}", source=source,
                             group=group, variant=variant)
+            planned.append((variant, seed, run))
+    if workers == 1 and backend is Backend.LOCAL:
+        for variant, seed, run in planned:
             callback = None if on_rollout is None else (lambda ev, v=variant, s=seed: on_rollout(v, s, ev))
-            learn(store, run, experiment=exp, on_rollout=callback)
+            learn(store, run, on_rollout=callback)
+    else:
+        with make_pool(workers, backend, address) as pool:
+            futures = {pool.submit(learn_by_id, store.url, run.run_id): (variant, seed) for variant, seed, run in planned}
+            for future in as_completed(futures):
+                future.result()
+                if on_rollout is not None:
+                    on_rollout(*futures[future], None)
     return summarize(store, group)
+
+
+def learn_by_id(db_url: str, run_id: int) -> int:
+    """Learn run ``run_id`` of the store at ``db_url`` to the end (the body of a worker job)."""
+    with RolloutStore(db_url, create=False) as store:
+        return learn(store, store.get_run(run_id)).n_rollouts
 
 
 def group_runs(store: RolloutStore, group: str) -> dict[str, list[RunInfo]]:

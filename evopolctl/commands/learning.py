@@ -3,8 +3,7 @@
 from __future__ import annotations
 
 import os
-import sys
-from contextlib import contextmanager
+from contextlib import contextmanager, nullcontext
 from pathlib import Path
 from typing import Annotated, Iterator
 
@@ -15,9 +14,12 @@ from evopolctl import loop
 from evopolctl.commands.common import DbOpt, JsonOpt, err, print_json, resume_hint, run_doc
 from evopolctl.compare import run_comparison
 from evopolctl.config import load_experiment
-from evopolctl.errors import BadInput
 from evopolctl.store.store import RolloutStore
+from evopolctl.workers import Backend, PoolEvaluator
 
+WorkersOpt = Annotated[int, typer.Option("--workers", min=1, help="Workers that run a batch's rollouts (learn, resume) or the runs (compare) side by side; results do not depend on it.")]
+BackendOpt = Annotated[Backend, typer.Option("--backend", help="Where workers run: local processes or a Ray cluster.")]
+AddressOpt = Annotated[str | None, typer.Option("--address", help="Ray cluster address (--backend ray); unset: a local Ray instance.")]
 RolloutsOpt = Annotated[int | None, typer.Option("--rollouts", min=1, help="Stop after this many more rollouts (the run stays resumable).")]
 
 
@@ -31,15 +33,22 @@ def progress_bar(total: int, description: str) -> Iterator[Progress]:
         yield bar
 
 
-def _drive(store: RolloutStore, run, max_rollouts: int | None, db: str | None, as_json: bool) -> None:
+def _evaluator(run, workers: int, backend: Backend, address: str | None) -> PoolEvaluator | nullcontext:
+    if workers == 1 and backend is Backend.LOCAL:
+        return nullcontext()
+    return PoolEvaluator(loop.experiment_of(run), workers, backend, address)
+
+
+def _drive(store: RolloutStore, run, max_rollouts: int | None, db: str | None, as_json: bool,
+           workers: int = 1, backend: Backend = Backend.LOCAL, address: str | None = None) -> None:
     n_total = loop.experiment_of(run).learner.n_rollouts
     total = min(n_total - run.n_rollouts, max_rollouts or n_total)
     try:
-        with progress_bar(total, f"run {run.run_id}") as bar:
+        with progress_bar(total, f"run {run.run_id}") as bar, _evaluator(run, workers, backend, address) as evaluator:
             def tick(ev: loop.RolloutEvent) -> None:
                 bar.update(0, advance=1, info=f"best {ev.best_reward:.4f}  knots {ev.resolution}")
 
-            finished = loop.learn(store, run, max_rollouts=max_rollouts, on_rollout=tick)
+            finished = loop.learn(store, run, max_rollouts=max_rollouts, on_rollout=tick, evaluator=evaluator)
     except KeyboardInterrupt:
         err.print(f"interrupted: run {run.run_id} is stored and resumable; resume with:\n  {resume_hint(run.run_id, db)}")
         raise typer.Exit(130)
@@ -57,6 +66,9 @@ def learn(
     seed: Annotated[int | None, typer.Option(min=0, help="Seed of the run [default: the file's seed].")] = None,
     name: Annotated[str | None, typer.Option(help="Run name (unique in the store).")] = None,
     rollouts: RolloutsOpt = None,
+    workers: WorkersOpt = 1,
+    backend: BackendOpt = Backend.LOCAL,
+    address: AddressOpt = None,
     db: DbOpt = None,
     as_json: JsonOpt = False,
 ) -> None:
@@ -64,12 +76,15 @@ def learn(
     experiment = load_experiment(file)
     with RolloutStore(db) as store:
         run = loop.start_run(store, experiment, seed=seed, name=name, source=os.path.abspath(file))
-        _drive(store, run, rollouts, db, as_json)
+        _drive(store, run, rollouts, db, as_json, workers, backend, address)
 
 
 def resume(
     run: Annotated[str, typer.Argument(help="Run id or name.")],
     rollouts: RolloutsOpt = None,
+    workers: WorkersOpt = 1,
+    backend: BackendOpt = Backend.LOCAL,
+    address: AddressOpt = None,
     db: DbOpt = None,
     as_json: JsonOpt = False,
 ) -> None:
@@ -77,26 +92,30 @@ def resume(
     with RolloutStore(db, create=False) as store:
         info = store.get_run(run)
         loop.check_resumable(info)
-        _drive(store, info, rollouts, db, as_json)
+        _drive(store, info, rollouts, db, as_json, workers, backend, address)
 
 
 def compare(
     file: Annotated[Path, typer.Argument(help="Experiment file (TOML).")],
     seeds: Annotated[int, typer.Option(min=1, help="Number of seeds per variant.")] = 20,
     seed_base: Annotated[int, typer.Option(min=0, help="First seed.")] = 0,
+    workers: WorkersOpt = 1,
+    backend: BackendOpt = Backend.LOCAL,
+    address: AddressOpt = None,
     db: DbOpt = None,
     as_json: JsonOpt = False,
 ) -> None:
     """Fixed (knots_to knots) vs the file's evolving schedule over many seeds (the paper's Fig. 4, 6)."""
     experiment = load_experiment(file)
-    n_rollouts = experiment.learner.n_rollouts * seeds * 2
-    with RolloutStore(db) as store, progress_bar(n_rollouts, "compare") as bar:
-        def tick(variant: str, seed: int, ev: loop.RolloutEvent) -> None:
-            bar.update(0, advance=1, info=f"{variant} seed {seed}")
+    per_run = experiment.learner.n_rollouts
+    with RolloutStore(db) as store, progress_bar(per_run * seeds * 2, "compare") as bar:
+        def tick(variant: str, seed: int, ev: loop.RolloutEvent | None) -> None:
+            bar.update(0, advance=1 if ev is not None else per_run, info=f"{variant} seed {seed}")
 
         try:
             doc = run_comparison(store, experiment, seeds=seeds, seed_base=seed_base,
-                                 source=os.path.abspath(file), on_rollout=tick)
+                                 source=os.path.abspath(file), on_rollout=tick,
+                                 workers=workers, backend=backend, address=address)
         except KeyboardInterrupt:
             err.print("interrupted: the finished runs are stored; the current one can be resumed "
                       "(see `evopolctl runs list`)")

@@ -8,7 +8,6 @@ from typing import Annotated
 import typer
 
 from evopolctl.commands.common import DbOpt, err
-from evopolctl.report.summary import build_report
 from evopolctl.store.store import RolloutStore
 
 
@@ -18,6 +17,8 @@ def report(
     db: DbOpt = None,
 ) -> None:
     """Draw a run's figures (the paper's, from the store), summary.json and index.html."""
+    from evopolctl.report.summary import build_report  # matplotlib: only for this command
+
     with RolloutStore(db, create=False) as store:
         info = store.get_run(run)
         out = out_dir or Path("reports") / str(info.run_id)

@@ -1,0 +1,89 @@
+"""Workers: run a batch's rollouts, or a comparison's runs, side by side.
+
+What is learned is set by the experiment file alone (its ``batch_size``); workers only change
+where and when rollouts execute. A batch is executed in any order and its results are told
+and stored in index order, so 1, 2 or 4 workers give the same rollouts.
+
+Backends: ``local`` (processes on this machine, ``concurrent.futures``) and ``ray`` (a Ray
+cluster; the optional extra ``ray``).
+"""
+
+from __future__ import annotations
+
+import os
+import time
+from concurrent.futures import Executor, ProcessPoolExecutor
+from enum import Enum
+from typing import Callable, Iterable
+
+import numpy as np
+
+from evopolctl.config import Experiment
+from evopolctl.errors import BadInput
+from evopolctl.learners.power import Candidate
+from evopolctl.policy import SplinePolicy
+from evopolctl.tasks import Outcome, Task, make_task
+
+
+class Backend(str, Enum):
+    LOCAL = "local"
+    RAY = "ray"
+
+
+_TASK: Task | None = None  # one per worker process, built once by the initializer
+
+
+def _init_worker(experiment_doc: dict) -> None:
+    global _TASK
+    _TASK = make_task(Experiment.model_validate(experiment_doc))
+
+
+def _evaluate(params: np.ndarray, cyclic: bool) -> tuple[Outcome, float]:
+    t0 = time.perf_counter()
+    outcome = _TASK.evaluate(tuple(SplinePolicy(row, cyclic) for row in params))
+    return outcome, time.perf_counter() - t0
+
+
+class PoolEvaluator:
+    """Executes batches of candidates on a pool of worker processes (an ``Evaluator``)."""
+
+    def __init__(self, experiment: Experiment, workers: int, backend: Backend = Backend.LOCAL,
+                 address: str | None = None):
+        if workers < 1:
+            raise BadInput(f"--workers must be at least 1, got {workers}")
+        self.pool = make_pool(workers, backend, address, _init_worker, (experiment.model_dump(mode="json"),))
+
+    def __call__(self, batch: list[Candidate]) -> list[tuple[Outcome, float]]:
+        futures = [self.pool.submit(_evaluate, c.params, c.policies[0].cyclic) for c in batch]
+        return [f.result() for f in futures]
+
+    def close(self) -> None:
+        self.pool.shutdown(wait=True, cancel_futures=True)
+
+    def __enter__(self) -> "PoolEvaluator":
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+
+def make_pool(workers: int, backend: Backend, address: str | None,
+              initializer: Callable | None = None, initargs: tuple = ()) -> Executor:
+    """A ``concurrent.futures.Executor`` with ``workers`` workers on the chosen backend."""
+    if backend is Backend.LOCAL:
+        if address is not None:
+            raise BadInput("--address is only for --backend ray")
+        return ProcessPoolExecutor(max_workers=workers, initializer=initializer, initargs=initargs)
+    from evopolctl.ray_backend import RayPool
+
+    return RayPool(workers, address, initializer, initargs)
+
+
+def default_workers() -> int:
+    return len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1)
+
+
+def run_all(pool: Executor, fn: Callable, jobs: Iterable[tuple]) -> list:
+    """``fn(*job)`` for every job on ``pool``; results in job order, the first error raised."""
+    futures = [pool.submit(fn, *job) for job in jobs]
+    return [f.result() for f in futures]
