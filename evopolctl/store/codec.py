@@ -85,7 +85,7 @@ def encode_trace(label: str, value: Any) -> EncodedTrace:
             f"{label}: dtype {array.dtype} cannot be stored; "
             "traces are bool, int, uint, float or complex arrays"
         )
-    array = np.ascontiguousarray(array, dtype=array.dtype.newbyteorder("<"))
+    array = array.astype(array.dtype.newbyteorder("<"), order="C", copy=False)  # keeps 0-d
     checksum = _checksum(array)
     payload = _shuffle_zlib(array)
     if payload is None:

@@ -1,0 +1,81 @@
+"""Trace codec: exact round trips of any numeric array, and corruption detected."""
+
+from __future__ import annotations
+
+import sqlite3
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+from hypothesis.extra import numpy as hnp
+
+from evopolctl.store import TraceCorrupted
+from evopolctl.store.codec import RAW, SHUFFLE_ZLIB, decode_trace, encode_trace
+
+DTYPES = st.sampled_from(["<f8", "<f4", ">f8", "<i8", "<i4", "<i2", "<u1", "|b1", "<c16"])
+SHAPES = hnp.array_shapes(min_dims=0, max_dims=2, min_side=0, max_side=40)
+
+
+def _round_trip(array: np.ndarray) -> np.ndarray:
+    t = encode_trace("trace 'x'", array)
+    return decode_trace("trace 'x'", t.dtype, t.shape, t.codec, t.data, t.checksum)
+
+
+def _same(a: np.ndarray, b: np.ndarray) -> bool:
+    return a.shape == b.shape and a.dtype == b.dtype.newbyteorder(a.dtype.byteorder) and \
+        a.tobytes() == b.astype(a.dtype).tobytes()
+
+
+@settings(max_examples=200, deadline=None)
+@given(hnp.arrays(DTYPES, SHAPES))
+def test_round_trip_any_array(array):
+    assert _same(array, _round_trip(array))
+
+
+@settings(max_examples=60, deadline=None)
+@given(DTYPES, st.integers(256, 5000), st.integers(0, 2**32 - 1))
+def test_round_trip_random_walks(dtype, n, seed):
+    # Slowly varying values, whose high-order bytes take the shuffle-zlib path.
+    values = np.cumsum(np.random.default_rng(seed).integers(-1, 2, n)).astype(dtype)
+    assert _same(values, _round_trip(values))
+
+
+def test_noise_is_stored_raw_and_readable_with_numpy():
+    noise = np.random.default_rng(0).standard_normal(16000)
+    t = encode_trace("trace 'x'", noise)
+    assert t.codec == RAW and np.array_equal(np.frombuffer(t.data, t.dtype), noise)
+
+
+def test_smooth_signal_is_compressed():
+    smooth = np.sin(np.linspace(0, 10, 16000))
+    t = encode_trace("trace 'x'", smooth)
+    assert t.codec == SHUFFLE_ZLIB and len(t.data) < 0.8 * smooth.nbytes
+
+
+@settings(max_examples=100, deadline=None)
+@given(st.sampled_from([np.random.default_rng(1).standard_normal(2000),
+                        np.sin(np.linspace(0, 10, 2000)), np.arange(3000) % 7]),
+       st.integers(0, 10**9), st.integers(1, 255))
+def test_corrupt_byte_never_passes_as_data(array, position, flip):
+    t = encode_trace("trace 'x'", array)
+    data = bytearray(t.data)
+    data[position % len(data)] ^= flip
+    try:
+        decoded = decode_trace("trace 'x'", t.dtype, t.shape, t.codec, bytes(data), t.checksum)
+    except TraceCorrupted as exc:
+        assert "trace 'x'" in str(exc)
+    else:  # only a flip of a zlib stream's padding bits leaves the data as it was
+        assert t.codec == SHUFFLE_ZLIB and np.array_equal(decoded, array)
+
+
+def test_corrupted_trace_in_database_is_detected(store, db_path, run, make_record):
+    traces = {"current": np.random.default_rng(0).random(1000), "voltage": np.ones(1000)}
+    store.record(run.run_id, make_record(0, traces=traces), {})
+    with sqlite3.connect(db_path) as c:
+        (data,) = c.execute("SELECT data FROM traces WHERE name = 'current'").fetchone()
+        corrupt = data[:100] + bytes([data[100] ^ 0x10]) + data[101:]
+        c.execute("UPDATE traces SET data = ? WHERE name = 'current'", (corrupt,))
+    assert np.array_equal(store.traces(run.run_id, 0, ["voltage"])["voltage"], traces["voltage"])
+    with pytest.raises(TraceCorrupted, match="trace 'current' of rollout 0 of run 1 fails its checksum"):
+        store.traces(run.run_id, 0)
