@@ -9,6 +9,8 @@ from __future__ import annotations
 
 import math
 import operator
+import os
+import signal
 import socket
 import uuid
 from collections.abc import Iterator, Mapping, Sequence
@@ -307,6 +309,7 @@ class RolloutStore:
                 s.execute(_INSERT_REFIT, [
                     {**columns, "rollout_id": ids[index]} for index, columns in refits
                 ])
+            _fault_point(row["idx"])
 
     def _index_conflict(self, s: Session, run_id: int, index: int) -> StoreError:
         n = self._run_row(s, run_id).n_rollouts
@@ -462,6 +465,17 @@ class RolloutStore:
 
 
 # -- rows <-> domain objects ------------------------------------------------------------
+
+
+#: Fault injection for the crash tests: the process SIGKILLs itself inside the transaction of
+#: the rollout with this index, after all its rows are written and before the commit.
+FAULT_ENV = "EVOPOL_FAULT_SIGKILL_IN_COMMIT"
+
+
+def _fault_point(index: int) -> None:
+    target = os.environ.get(FAULT_ENV)
+    if target is not None and int(target) == index:
+        os.kill(os.getpid(), signal.SIGKILL)
 
 
 def _now() -> datetime:
