@@ -14,6 +14,10 @@ code's 1-based loop): "grow every m iterations" grows before iterations m, 2m, .
 - plateau: ours (the paper's section 6.1 names adaptive growth as open work): grow by one
   knot when the best reward has risen by less than ``tolerance`` (relative) over the last
   ``patience`` iterations, at most once every ``patience`` iterations.
+- ladder: ours, the best we found on experiment 1: a few large steps, each taken once the best
+  reward reaches the step's level (or at the latest before a given iteration). Few knots
+  explore fast; each step adds resolution only when the coarse shape has been found, and the
+  run ends at the resolution that suffices instead of diluting exploration over more knots.
 """
 
 from __future__ import annotations
@@ -67,6 +71,15 @@ def next_resolution(params: ScheduleParams, p: Progress) -> int:
             later = [k for k in steps if k > p.resolution]
             return later[0] if later else p.resolution
         return p.resolution
+    if params.kind is ScheduleKind.LADDER:
+        # Never refit right before the final rollout, which re-executes the best as it ran.
+        if p.iteration >= p.n_iter or not p.best_history:
+            return p.resolution
+        k = p.resolution
+        for step in params.ladder:
+            if k < step.knots and (p.best_history[-1] >= step.reward or p.iteration >= step.by_iteration):
+                k = step.knots
+        return k
     # plateau
     if p.iteration - p.last_grown < params.patience or len(p.best_history) <= params.patience:
         return p.resolution

@@ -94,3 +94,10 @@ def test_resume_after_the_experiment_file_changed_refuses(run_cli, small_functio
 def test_bad_option_values_are_exit_2(run_cli, small_function, db):
     assert run_cli("learn", str(small_function), "--db", db, "--rollouts", "0")[0] == 2
     assert run_cli("compare", str(small_function), "--db", db, "--seeds", "0")[0] == 2
+
+
+def test_a_ladder_must_rise(run_cli, tmp_path, db):
+    text = ("[schedule]\nkind = \"ladder\"\nknots_from = 6\nknots_to = 20\n"
+            "[[schedule.ladder]]\nknots = 5\nreward = 0.4\nby_iteration = 40\n")
+    code, _, err = run_cli("learn", str(write(tmp_path, text)), "--db", db)
+    assert code == 2 and "ladder knots must rise" in err

@@ -51,3 +51,14 @@ def test_no_growth_past_knots_to_nor_past_the_last_iteration():
     sp = ScheduleParams(kind=ScheduleKind.LINEAR, knots_from=4, knots_to=6)
     assert resolutions(sp)[-1] == 6
     assert next_resolution(sp, Progress(101, 100, 4, 0, ())) == 4
+
+
+def test_ladder_steps_when_the_best_reward_reaches_each_level_or_the_deadline():
+    sp = ScheduleParams(kind=ScheduleKind.LADDER, knots_from=6, knots_to=20, ladder=(
+        {"knots": 10, "reward": 0.4, "by_iteration": 40}, {"knots": 20, "reward": 0.75, "by_iteration": 80}))
+    assert next_resolution(sp, Progress(5, 100, 6, 0, (0.3,))) == 6
+    assert next_resolution(sp, Progress(5, 100, 6, 0, (0.41,))) == 10
+    assert next_resolution(sp, Progress(5, 100, 6, 0, (0.8,))) == 20
+    assert next_resolution(sp, Progress(40, 100, 6, 0, (0.1,))) == 10
+    assert next_resolution(sp, Progress(80, 100, 10, 0, (0.5,))) == 20
+    assert next_resolution(sp, Progress(100, 100, 6, 0, (0.9,))) == 6  # not before the final rollout
