@@ -1,0 +1,108 @@
+"""The operator's say before each robot rollout: run, skip, or abort.
+
+:class:`RobotExecutor <evopolctl.robot.adapter.RobotExecutor>` calls ``operator.confirm(summary)``
+after the safety checks passed and before anything is sent. ``--yes`` (a supervised batch) is
+:class:`AutoConfirm`; otherwise :class:`ConsolePrompt` asks on the terminal.
+
+- ``run``: upload, arm and start.
+- ``skip``: this pattern is not run; the executor returns a ``failed`` outcome with the reason
+  "skipped by the operator" (the learner is told, as for a pattern the safety checks reject, so
+  the run moves on to another candidate).
+- ``abort``: :class:`~evopolctl.robot.errors.RobotAborted` with code ``operator``: the run stops
+  where it is, resumable, and this candidate is asked again on resume.
+"""
+
+from __future__ import annotations
+
+import sys
+from dataclasses import dataclass
+from enum import Enum
+from typing import TYPE_CHECKING, Protocol, TextIO
+
+from rich.console import Console
+
+if TYPE_CHECKING:
+    from evopolctl.gait.pattern import GaitPattern
+    from evopolctl.robot.safety import SafetyReport
+
+
+class Decision(str, Enum):
+    RUN = "run"
+    SKIP = "skip"
+    ABORT = "abort"
+
+
+@dataclass(frozen=True)
+class RolloutSummary:
+    """What the operator sees before a rollout (SI units; angles in deg)."""
+
+    label: str
+    address: str
+    duration_s: float
+    samples: int
+    com_height_range: tuple[float, float]
+    max_predicted_deflection_deg: float
+    deflection_limit_deg: float
+    max_joint_speed: float
+
+    @classmethod
+    def of(cls, label: str, address: str, pattern: GaitPattern, report: SafetyReport, deflection_limit_deg: float) -> RolloutSummary:
+        defl = report.figures.get("max_predicted_deflection_deg") or {}
+        lo, hi = report.figures["com_height_range"]
+        return cls(label=label, address=address, duration_s=float(pattern.n * pattern.dt), samples=pattern.n,
+                   com_height_range=(lo, hi), max_predicted_deflection_deg=max(defl.values(), default=float("nan")),
+                   deflection_limit_deg=deflection_limit_deg, max_joint_speed=report.figures["max_joint_speed"])
+
+    def line(self) -> str:
+        return (f"{self.label} on {self.address}: {self.duration_s:.2f} s ({self.samples} samples), "
+                f"CoM {self.com_height_range[0]:.3f}-{self.com_height_range[1]:.3f} m, predicted spring deflection "
+                f"{self.max_predicted_deflection_deg:.2f} of {self.deflection_limit_deg:.2f} deg, "
+                f"joint speed up to {self.max_joint_speed:.2f} rad/s")
+
+
+class Operator(Protocol):
+    def confirm(self, summary: RolloutSummary) -> Decision:
+        """Run, skip or abort the rollout ``summary`` describes."""
+
+
+class AutoConfirm:
+    """``--yes``: every safe rollout runs; each is still announced (a supervised batch)."""
+
+    def __init__(self, console: Console | None = None):
+        self.console = console or Console(stderr=True, soft_wrap=True)
+
+    def confirm(self, summary: RolloutSummary) -> Decision:
+        self.console.print(f"robot: running {summary.line()}", highlight=False)
+        return Decision.RUN
+
+
+class ConsolePrompt:
+    """Ask ``[r]un / [s]kip / [a]bort`` on the terminal; end of input (or no answer after
+    ``attempts`` tries) aborts, so an unattended run never moves the robot."""
+
+    _ANSWERS = {"r": Decision.RUN, "run": Decision.RUN, "s": Decision.SKIP, "skip": Decision.SKIP,
+                "a": Decision.ABORT, "abort": Decision.ABORT}
+
+    def __init__(self, stdin: TextIO | None = None, console: Console | None = None, attempts: int = 3):
+        self.stdin = stdin
+        self.console = console or Console(stderr=True, soft_wrap=True)
+        self.attempts = attempts
+
+    def confirm(self, summary: RolloutSummary) -> Decision:
+        stdin = self.stdin or sys.stdin
+        self.console.print(f"robot: next rollout {summary.line()}", highlight=False)
+        for _ in range(self.attempts):
+            self.console.print("run it on the robot? [r]un / [s]kip / [a]bort: ", end="", highlight=False, markup=False)
+            answer = stdin.readline()
+            if not answer:
+                self.console.print("\n(end of input: abort)")
+                return Decision.ABORT
+            decision = self._ANSWERS.get(answer.strip().lower())
+            if decision is not None:
+                return decision
+        return Decision.ABORT
+
+
+def operator_for(yes: bool) -> Operator:
+    """The operator of a ``learn --robot`` run: ``--yes`` confirms every rollout, else prompt."""
+    return AutoConfirm() if yes else ConsolePrompt()
