@@ -3,7 +3,13 @@
 :class:`RolloutStore` is the only door to the database; see docs/store.md.
 """
 
-from evopolctl.store.database import DEFAULT_DB, head_revision, resolve_url, schema_revision, upgrade
+from evopolctl.store.database import (
+    DEFAULT_DB,
+    head_revision,
+    resolve_url,
+    schema_revision,
+    upgrade,
+)
 from evopolctl.store.domain import (
     Reparametrization,
     Rollout,

@@ -209,7 +209,8 @@ class RolloutStore:
                 if row is None:
                     raise RunNotFound(f"no run named {ref!r} in {self.location}")
                 return _run_info(row)
-            return _run_info(self._run_row(s, int(ref)))
+            run_id = int(ref) if isinstance(ref, str) else _count(ref, "run id")
+            return _run_info(self._run_row(s, run_id))
 
     def list_runs(self) -> list[RunInfo]:
         """All runs, oldest first."""
@@ -279,7 +280,7 @@ class RolloutStore:
         """
         row = _rollout_row(rollout)
         traces = [
-            codec.encode_trace(f"trace {_trace_name(name)!r}", value)
+            (name, codec.encode_trace(f"trace {_trace_name(name)!r}", value))
             for name, value in rollout.traces.items()
         ]
         state_json = codec.to_json(dict(state), "learner state")
@@ -301,7 +302,7 @@ class RolloutStore:
                     {"rollout_id": rollout_id, "name": name, "dtype": t.dtype,
                      "shape": codec.to_json(t.shape, "trace shape"), "codec": t.codec,
                      "data": t.data, "checksum": t.checksum}
-                    for name, t in zip(rollout.traces, traces)
+                    for name, t in traces
                 ])
             s.execute(_INSERT_STATE, {"rollout_id": rollout_id, "state": state_json})
             if refits:
@@ -420,7 +421,8 @@ class RolloutStore:
         """
         with self._session() as s:
             rollout_id = s.scalars(
-                select(RolloutModel.id).where(RolloutModel.run_id == run_id, RolloutModel.idx == index)
+                select(RolloutModel.id)
+                .where(RolloutModel.run_id == run_id, RolloutModel.idx == index)
             ).one_or_none()
             if rollout_id is None:
                 raise self._rollout_not_found(s, run_id, index)
