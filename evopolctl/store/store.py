@@ -485,8 +485,9 @@ def _now() -> datetime:
 
 
 def _utc(moment: datetime) -> datetime:
-    # SQLite keeps no time zone; the store writes UTC only.
-    return moment if moment.tzinfo else moment.replace(tzinfo=timezone.utc)
+    # SQLite keeps no time zone (the store writes UTC only); PostgreSQL answers in the
+    # session's zone.
+    return moment.astimezone(timezone.utc) if moment.tzinfo else moment.replace(tzinfo=timezone.utc)
 
 
 def _enum(kind: type, value: Any, what: str) -> Any:

@@ -14,36 +14,36 @@ import pytest
 from evopolctl.errors import StoreError, StoreInputError
 from evopolctl.store import Reparametrization, RolloutIndexConflict, RolloutNotFound, RolloutStore
 
+from .conftest import table_counts
 
-def _counts(db_path) -> dict[str, int]:
-    with sqlite3.connect(db_path) as c:
-        return {t: c.execute(f"SELECT count(*) FROM {t}").fetchone()[0]
-                for t in ("rollouts", "traces", "learner_states", "reparametrizations")}
+
+def _counts(url) -> dict[str, int]:
+    return table_counts(str(url), ("rollouts", "traces", "learner_states", "reparametrizations"))
 
 
 NOTHING = {"rollouts": 0, "traces": 0, "learner_states": 0, "reparametrizations": 0}
 
 
-def test_bad_trace_value_writes_neither_rollout_nor_state(store, db_path, run, make_record):
+def test_bad_trace_value_writes_neither_rollout_nor_state(store, store_url, run, make_record):
     traces = {"good": np.ones(10), "bad": np.array([object(), 1], dtype=object)}
     with pytest.raises(StoreInputError, match="trace 'bad'"):
         store.record(run.run_id, make_record(0, traces=traces), {"mean": [1.0]})
-    assert _counts(db_path) == NOTHING
+    assert _counts(store_url) == NOTHING
     assert store.latest_state(run.run_id) is None and store.get_run(run.run_id).n_rollouts == 0
 
 
-def test_failure_after_rows_were_written_rolls_all_back(store, db_path, run, make_record):
+def test_failure_after_rows_were_written_rolls_all_back(store, store_url, run, make_record):
     # A re-parametrization of a rollout that does not exist fails only after the rollout, its
     # traces and its state were inserted; the rollback must take them all away.
     store.record(run.run_id, make_record(0), {"i": 0})
     refit = [Reparametrization(rollout_index=7, resolution=5, knots=np.ones(5), error=0.0, iteration=1)]
     with pytest.raises(RolloutNotFound):
         store.record(run.run_id, make_record(1, traces={"x": np.ones(3)}), {"i": 1}, refit)
-    assert _counts(db_path) == {**NOTHING, "rollouts": 1, "learner_states": 1}
+    assert _counts(store_url) == {**NOTHING, "rollouts": 1, "learner_states": 1}
     assert store.latest_state(run.run_id) == {"i": 0} and store.get_run(run.run_id).n_rollouts == 1
 
 
-def test_database_error_inside_record_rolls_all_back(store, db_path, run, make_record):
+def test_database_error_inside_record_rolls_all_back(sqlite_only, store, db_path, run, make_record):
     # The database itself refuses the last insert of the transaction (the learner state).
     with sqlite3.connect(db_path) as c:
         c.execute("CREATE TRIGGER refuse BEFORE INSERT ON learner_states "
@@ -65,7 +65,7 @@ def test_doubled_index_refused(store, run, make_record):
     assert not isinstance(RolloutIndexConflict("x"), StoreInputError)  # a bug, exit code 1
 
 
-def test_unique_index_is_a_database_constraint(store, db_path, run, make_record):
+def test_unique_index_is_a_database_constraint(sqlite_only, store, db_path, run, make_record):
     store.record(run.run_id, make_record(0), {})
     with sqlite3.connect(db_path) as c, pytest.raises(sqlite3.IntegrityError, match="UNIQUE"):
         c.execute("INSERT INTO rollouts (run_id, idx, iteration, resolution, knots, status, "

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import sqlite3
 from datetime import timezone
 
 import numpy as np
@@ -10,6 +9,8 @@ import pytest
 
 from evopolctl.errors import BadInput, RunNotFound
 from evopolctl.store import DuplicateRunName, Reparametrization, RolloutStatus, RunStatus
+
+from .conftest import table_counts
 
 
 def test_create_run_names_it_after_task_and_id(store, run):
@@ -79,7 +80,7 @@ def test_run_row_follows_its_rollouts(store, run, make_record):
     assert (info.n_rollouts, info.best_reward, info.best_rollout, info.resolution) == (4, 0.8, 1, 7)
 
 
-def test_delete_run_removes_every_row_of_it(store, db_path, run, make_record):
+def test_delete_run_removes_every_row_of_it(store, store_url, run, make_record):
     other = store.create_run(name="kept", task="function", config={}, config_hash="h", seed=1)
     for r in (run, other):
         for i in range(2):
@@ -88,6 +89,5 @@ def test_delete_run_removes_every_row_of_it(store, db_path, run, make_record):
     store.delete_run(run.run_id)
     with pytest.raises(RunNotFound):
         store.get_run(run.run_id)
-    counts = {t: sqlite3.connect(db_path).execute(f"SELECT count(*) FROM {t}").fetchone()[0]
-              for t in ("runs", "rollouts", "traces", "learner_states", "reparametrizations")}
+    counts = table_counts(store_url, ("runs", "rollouts", "traces", "learner_states", "reparametrizations"))
     assert counts == {"runs": 1, "rollouts": 2, "traces": 2, "learner_states": 2, "reparametrizations": 2}

@@ -2,9 +2,9 @@
 
 from __future__ import annotations
 
-import sqlite3
 
 import numpy as np
+import sqlalchemy as sa
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
@@ -69,13 +69,15 @@ def test_corrupt_byte_never_passes_as_data(array, position, flip):
         assert t.codec == SHUFFLE_ZLIB and np.array_equal(decoded, array)
 
 
-def test_corrupted_trace_in_database_is_detected(store, db_path, run, make_record):
+def test_corrupted_trace_in_database_is_detected(store, store_url, run, make_record):
     traces = {"current": np.random.default_rng(0).random(1000), "voltage": np.ones(1000)}
     store.record(run.run_id, make_record(0, traces=traces), {})
-    with sqlite3.connect(db_path) as c:
-        (data,) = c.execute("SELECT data FROM traces WHERE name = 'current'").fetchone()
+    engine = sa.create_engine(store_url if "://" in store_url else f"sqlite:///{store_url}")
+    with engine.begin() as c:
+        data = c.execute(sa.text("SELECT data FROM traces WHERE name = 'current'")).scalar_one()
         corrupt = data[:100] + bytes([data[100] ^ 0x10]) + data[101:]
-        c.execute("UPDATE traces SET data = ? WHERE name = 'current'", (corrupt,))
+        c.execute(sa.text("UPDATE traces SET data = :d WHERE name = 'current'"), {"d": corrupt})
+    engine.dispose()
     assert np.array_equal(store.traces(run.run_id, 0, ["voltage"])["voltage"], traces["voltage"])
     with pytest.raises(TraceCorrupted, match="trace 'current' of rollout 0 of run 1 fails its checksum"):
         store.traces(run.run_id, 0)
