@@ -10,7 +10,7 @@ import sys
 
 import typer
 
-from evopolctl.commands import admin, gait, inspect, learning, report, sim
+from evopolctl.commands import admin, gait, inspect, learning, report, robot, sim
 from evopolctl.commands.common import err
 from evopolctl.errors import BadInput, EvopolError
 
@@ -27,6 +27,7 @@ inspect.register(app)
 admin.register(app)
 app.add_typer(gait.app, name="gait")
 app.add_typer(sim.app, name="sim")
+app.add_typer(robot.app, name="robot")
 
 
 def main(argv: list[str] | None = None) -> None:

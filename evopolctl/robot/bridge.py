@@ -345,6 +345,7 @@ class _Session:
             self.sock.settimeout(self.cfg.handshake_timeout)
             self.sock.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)
             if not self._handshake():
+                reason = "refused"
                 return
             self.sock.settimeout(max(1.0, self.cfg.heartbeat_timeout))
             self.last_rx = time.monotonic()

@@ -177,6 +177,6 @@ def check_pattern(pattern: GaitPattern, limits: SafetyLimits | None = None,
         if (d > lim.deflection_limit).any():
             i, j = np.unravel_index(np.argmax(d > lim.deflection_limit), d.shape)
             found.append(Violation(SafetyCheck.DEFLECTION, (
-                f"{SEA_JOINTS[j]} spring predicted at {np.rad2deg(d[i, j]):.2f} deg at t = {t[i]:.3f} s, "
-                f"limit {np.rad2deg(lim.deflection_limit):.2f} deg")))
+                f"{SEA_JOINTS[j]} spring predicted up to {np.rad2deg(d[:, j].max()):.2f} deg, over the limit "
+                f"{np.rad2deg(lim.deflection_limit):.2f} deg from t = {t[i]:.3f} s")))
     return SafetyReport(tuple(found), figures, prediction)

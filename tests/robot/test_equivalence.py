@@ -1,0 +1,66 @@
+"""The same GaitPattern through RobotExecutor -> loopback emulator -> MuJoCo equals MujocoExecutor directly."""
+
+import numpy as np
+import pytest
+
+from evopolctl.errors import BadInput
+from evopolctl.gait.com_height import policy_from_knots
+from evopolctl.gait.params import GaitParams
+from evopolctl.gait.pattern import plan_gait
+from evopolctl.robot.bridge import BridgeConfig, BridgeServer
+from evopolctl.robot.emulator import MujocoPlant
+from evopolctl.sim.executor import MujocoExecutor, RolloutStatus
+from evopolctl.sim.params import SimParams
+
+from tests.robot.conftest import FAST, SECRET, assert_same_outcome, robot_executor
+
+
+def test_emulated_rollout_has_the_simulation_executors_traces_and_energies(bridge, short_pattern, short_direct):
+    out = robot_executor(bridge()).run(short_pattern)
+    assert out.status is RolloutStatus.OK
+    assert_same_outcome(out, short_direct)
+    # the energy is the measured I and U's, to the bit
+    assert out.metrics["energy_per_cycle"] == short_direct.metrics["energy_per_cycle"]
+    np.testing.assert_array_equal(out.traces["current"], short_direct.traces["current"])
+    np.testing.assert_array_equal(out.traces["voltage"], short_direct.traces["voltage"])
+
+
+def test_a_sequence_of_policies_gives_the_same_rollouts_as_the_simulation(bridge):
+    """As a learning run would: several candidates, one emulator, one session per rollout."""
+    gait = GaitParams(wait_1=0.2, initialization=0.3, wait_2=0.5, wait_end=0.3, n_cycles=1)
+    server = bridge()
+    robot, sim = robot_executor(server), MujocoExecutor()
+    for knots in ([0.5, 0.5, 0.5], [0.2, 0.8, 0.2], [0.7, 0.4, 0.9, 0.7]):
+        pattern = plan_gait(gait, policy_from_knots(knots))
+        assert_same_outcome(robot.run(pattern), sim.run(pattern))
+    assert [e.detail["rollout"] for e in server.events_of("started")] == [1, 2, 3]
+
+
+def test_a_fall_on_the_robot_side_is_a_failed_outcome_as_in_simulation(short_pattern):
+    """Without feed-forward the robot falls; the bridge reports it in DONE, the outcome says failed."""
+    params = SimParams(spring_feedforward=False, torque_feedforward=False)
+    with BridgeServer(MujocoPlant(params), SECRET, BridgeConfig(port=0, realtime=False, **FAST)) as server:
+        out = robot_executor(server, sim_params=params).run(short_pattern)
+    direct = MujocoExecutor(params).run(short_pattern)
+    assert direct.fell and out.fell and out.reason.startswith("fell")
+    assert_same_outcome(out, direct)
+    assert out.metrics["energy_per_cycle"] is None
+
+
+def test_a_pattern_off_the_control_rate_is_bad_input(bridge):
+    pattern = plan_gait(GaitParams(wait_1=0.2, initialization=0.3, wait_2=0.5, wait_end=0.3, n_cycles=1, dt=0.002))
+    server = bridge()
+    with pytest.raises(BadInput, match="control period"):
+        robot_executor(server, sim_params=SimParams(timestep=0.001)).run(pattern)
+    assert not server.events_of("upload")
+
+
+@pytest.mark.slow
+def test_the_whole_table1_gait_streams_all_frames_and_matches_the_simulation(bridge):
+    """The default 15.55 s gait: 15 551 frames of every channel, none lost, as fast as the link allows."""
+    pattern = plan_gait(GaitParams())
+    ex = robot_executor(bridge())
+    out = ex.run(pattern)
+    assert ex.last_recording.n == pattern.n == 15551
+    np.testing.assert_array_equal(ex.last_recording.seq, np.arange(pattern.n))
+    assert_same_outcome(out, MujocoExecutor().run(pattern))
