@@ -17,6 +17,8 @@ from typing import Annotated, Literal
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
 
 from evopolctl.errors import ConfigError
+from evopolctl.gait.params import GaitParams
+from evopolctl.sim.params import SimParams
 
 
 class _Strict(BaseModel):
@@ -44,6 +46,16 @@ class ScheduleKind(str, Enum):
     LINEAR = "linear"
     DOUBLING = "doubling"
     PLATEAU = "plateau"
+    LADDER = "ladder"
+
+
+class LadderStep(_Strict):
+    """ladder: grow to ``knots`` once the best reward reaches ``reward``, or at the latest
+    before iteration ``by_iteration``."""
+
+    knots: int = Field(ge=2)
+    reward: float = Field(gt=0.0)
+    by_iteration: int = Field(ge=1)
 
 
 class ScheduleParams(_Strict):
@@ -54,11 +66,17 @@ class ScheduleParams(_Strict):
     knots_to: int = Field(30, ge=2, description="Most knots the policy may reach.")
     patience: int = Field(3, ge=1, le=64, description="plateau: iterations without enough improvement before growing.")
     tolerance: float = Field(0.01, ge=0.0, description="plateau: relative improvement of the best reward that counts.")
+    ladder: tuple[LadderStep, ...] = Field((), description="ladder: the steps, in increasing knots.")
 
     @model_validator(mode="after")
     def _order(self) -> "ScheduleParams":
         if self.knots_from > self.knots_to:
             raise ValueError(f"knots_from ({self.knots_from}) must not exceed knots_to ({self.knots_to})")
+        knots = [self.knots_from, *(step.knots for step in self.ladder)]
+        if any(a >= b for a, b in zip(knots, knots[1:])) or knots[-1] > self.knots_to:
+            raise ValueError(f"ladder knots must rise from knots_from to at most knots_to, got {knots}")
+        if self.kind is ScheduleKind.LADDER and not self.ladder:
+            raise ValueError("kind = \"ladder\" needs at least one [[schedule.ladder]] step")
         return self
 
 
@@ -97,7 +115,30 @@ class ObstacleTaskParams(_Strict):
     obstacles: tuple[Rect, ...] = ()
 
 
-TaskParams = Annotated[FunctionTaskParams | ObstacleTaskParams, Field(discriminator="kind")]
+class WalkingTaskParams(_Strict):
+    """The COMAN walking task: a cyclic CoM-height policy, reward exp(-k E / normalisation).
+
+    E is the electric energy per walk cycle of the 6 sagittal drives (the paper's eqs. 3-4,
+    the ``sim.energy_variant`` total), over the gait's measured cycles. A rollout that cannot be
+    planned, falls, reaches the spring deflection limit or lets the measured ZMP leave the
+    support polygon gets ``failure_reward`` (below any walking gait's reward) and is stored with
+    its status and reason.
+    """
+
+    kind: Literal["walking"] = "walking"
+    executor: Literal["mujoco", "robot"] = Field("mujoco", description="Who executes the rollouts: the MuJoCo model or the real COMAN (the hardware adapter).")
+    k: float = Field(10.0, gt=0.0, description="Reward exp(-k * E / normalisation).")
+    normalisation: float = Field(16.39, gt=0.0, description="Energy that E is divided by in the reward, J per cycle (the nominal gait's energy, so E / normalisation = 1 at the baseline).")
+    failure_reward: float = Field(1e-30, gt=0.0, lt=1e-6, description="Reward of a failed or aborted rollout (positive: PoWER needs it; far below any walking gait's).")
+    deflection_limit_deg: float = Field(11.25, gt=0.0, description="A rollout whose spring deflection reaches this is aborted, deg (COMAN's mechanical limit).")
+    zmp_inside_min: float = Field(0.98, ge=0.0, le=1.0, description="A rollout whose measured ZMP is inside the support polygon for less than this share of the supported samples is aborted.")
+    confirm: bool = Field(False, description="Ask an operator to confirm each rollout before it runs (the real robot).")
+    trace_step: float = Field(0.01, gt=0.0, le=0.1, description="Sample step of the traces stored per rollout, s (a whole multiple of gait.dt).")
+    gait: GaitParams = Field(default_factory=GaitParams, description="The walking pattern (`[task.gait]`).")
+    sim: SimParams = Field(default_factory=SimParams, description="The MuJoCo executor (`[task.sim]`).")
+
+
+TaskParams = Annotated[FunctionTaskParams | ObstacleTaskParams | WalkingTaskParams, Field(discriminator="kind")]
 
 
 class Experiment(_Strict):

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from evopolctl.config import Experiment, FunctionTaskParams, ObstacleTaskParams
+from evopolctl.config import Experiment, FunctionTaskParams, ObstacleTaskParams, WalkingTaskParams
 from evopolctl.tasks.base import Outcome, Task
 
 
@@ -17,6 +17,10 @@ def make_task(experiment: Experiment) -> Task:
         from evopolctl.tasks.obstacles import ObstacleTask
 
         return ObstacleTask(params)
+    if isinstance(params, WalkingTaskParams):
+        from evopolctl.tasks.walking import WalkingTask
+
+        return WalkingTask(params)
     raise TypeError(f"no task for {type(params).__name__}")
 
 
