@@ -12,8 +12,9 @@ from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, T
 
 from evopolctl import loop
 from evopolctl.commands.common import DbOpt, JsonOpt, err, print_json, resume_hint, run_doc
-from evopolctl.compare import run_comparison
+from evopolctl.compare import DEFAULT_VARIANTS, VARIANTS, run_comparison
 from evopolctl.config import load_experiment
+from evopolctl.errors import BadInput
 from evopolctl.store.store import RolloutStore
 from evopolctl.workers import Backend, PoolEvaluator
 
@@ -102,20 +103,30 @@ def compare(
     workers: WorkersOpt = 1,
     backend: BackendOpt = Backend.LOCAL,
     address: AddressOpt = None,
+    variants: Annotated[str, typer.Option(help=f"Comma-separated variants among {', '.join(VARIANTS)}: cma = CMA-ES "
+                                          "at knots_to knots, same budget; sweep = one run of constant policies.")] = ",".join(DEFAULT_VARIANTS),
+    sweep_points: Annotated[int, typer.Option(min=2, help="Constant values in [0, 1] the sweep variant tries.")] = 21,
+    group: Annotated[str | None, typer.Option(help="Comparison group to add the runs to [default: a new one].")] = None,
     db: DbOpt = None,
     as_json: JsonOpt = False,
 ) -> None:
-    """Fixed (knots_to knots) vs the file's evolving schedule over many seeds (the paper's Fig. 4, 6)."""
+    """Fixed (knots_to knots) vs the file's evolving schedule over many seeds (the paper's Fig. 4, 6), and baselines."""
     experiment = load_experiment(file)
+    chosen = tuple(v.strip() for v in variants.split(",") if v.strip())
+    unknown = sorted(set(chosen) - set(VARIANTS))
+    if unknown or not chosen:
+        raise BadInput(f"--variants: unknown {unknown or 'empty'}; choose from {', '.join(VARIANTS)}")
     per_run = experiment.learner.n_rollouts
-    with RolloutStore(db) as store, progress_bar(per_run * seeds * 2, "compare") as bar:
+    sizes = {v: (sweep_points, 1) if v == "sweep" else (per_run, seeds) for v in chosen}
+    with RolloutStore(db) as store, progress_bar(sum(n * k for n, k in sizes.values()), "compare") as bar:
         def tick(variant: str, seed: int, ev: loop.RolloutEvent | None) -> None:
-            bar.update(0, advance=1 if ev is not None else per_run, info=f"{variant} seed {seed}")
+            bar.update(0, advance=1 if ev is not None else sizes[variant][0], info=f"{variant} seed {seed}")
 
         try:
             doc = run_comparison(store, experiment, seeds=seeds, seed_base=seed_base,
                                  source=os.path.abspath(file), on_rollout=tick,
-                                 workers=workers, backend=backend, address=address)
+                                 workers=workers, backend=backend, address=address,
+                                 variants=chosen, sweep_points=sweep_points, group=group)
         except KeyboardInterrupt:
             err.print("interrupted: the finished runs are stored; the current one can be resumed "
                       "(see `evopolctl runs list`)")
@@ -125,8 +136,10 @@ def compare(
         return
     for variant, v in doc["variants"].items():
         goal = f", goal reached in {100 * v['goal_share']:.0f} %" if "goal_share" in v else ""
-        err.print(f"{variant:9s} final reward {v['final_mean']:.4f} +- {v['final_std']:.4f} "
-                  f"over {len(v['runs'])} seeds (knots {v['final_resolution']}){goal}")
+        saving = (f", energy saving {100 * v['saving_mean']:.1f} +- {100 * v['saving_std']:.1f} %"
+                  if "saving_mean" in v else "")
+        err.print(f"{variant:9s} final reward {v['final_mean']:.4g} +- {v['final_std']:.4g} "
+                  f"over {len(v['runs'])} seeds (knots {v['final_resolution']}){goal}{saving}")
     err.print(f"group {doc['group']}: `evopolctl report RUN` on any of its runs draws the comparison")
 
 
