@@ -8,7 +8,7 @@ from pathlib import Path
 
 import numpy as np
 
-from evopolctl.compare import group_runs, reward_matrix, summarize
+from evopolctl.compare import DEFAULT_VARIANTS, group_runs, reward_matrix, summarize
 from evopolctl.loop import experiment_of
 from evopolctl.report import figures
 from evopolctl.store.domain import RunInfo
@@ -23,6 +23,8 @@ def build_report(store: RolloutStore, run: RunInfo, out: Path) -> dict:
     """Draw the report of ``run`` into ``out``; returns the summary document."""
     out.mkdir(parents=True, exist_ok=True)
     experiment = experiment_of(run)
+    if run.task == "walking":
+        return _walking(store, run, experiment, out)
     task = make_task(experiment)
     rollouts = store.rollouts(run.run_id)
     fig_rollouts, fig_convergence = PAPER_FIGURES.get(run.task, ("", ""))
@@ -40,12 +42,13 @@ def build_report(store: RolloutStore, run: RunInfo, out: Path) -> dict:
         runs = group_runs(store, group)
         doc = summarize(store, group)
         summary["comparison"] = {v: {k: e[k] for k in e if k not in ("mean", "std")} for v, e in doc["variants"].items()}
-        curves = {v: (np.asarray(e["mean"]), np.asarray(e["std"])) for v, e in doc["variants"].items()}
+        # A sweep's rollouts are not a learning curve: only learners are drawn.
+        curves = {v: (np.asarray(e["mean"]), np.asarray(e["std"])) for v, e in doc["variants"].items() if v != "sweep"}
         figures.convergence_figure(out / "convergence.png", curves,
                                    f"{fig_convergence}: mean +- std over {len(runs['evolving'])} seeds")
         entries.append(("convergence.png", f"{fig_convergence}: convergence, fixed vs evolving, mean +- std over seeds"))
         # Panels a) fixed and b) evolving for the same seed as this run (the paper's layout).
-        same_seed = {v: next((r for r in lst if r.seed == run.seed), None) for v, lst in runs.items()}
+        same_seed = {v: next((r for r in runs[v] if r.seed == run.seed), None) for v in DEFAULT_VARIANTS}
         sp = experiment.schedule
         knots = {"fixed": f"{sp.knots_to} knots", "evolving": f"{sp.knots_from} -> {sp.knots_to} knots ({sp.kind.value})"}
         panels = [(f"{'ab'[i]}) {v}: {knots[v]}, seed {run.seed}", store.rollouts(r.run_id))
@@ -56,6 +59,25 @@ def build_report(store: RolloutStore, run: RunInfo, out: Path) -> dict:
         figures.rollouts_figure(out / "rollouts.png", [(f"run {run.run_id}: all rollouts", rollouts)], obstacle_task)
     entries.insert(0, ("rollouts.png", f"{fig_rollouts}: all rollouts, the best in red"))
 
+    (out / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
+    entries.append(("summary.json", "Summary (JSON)"))
+    write_index(out / "index.html", f"evopolctl report: run {run.run_id} ({run.name})", entries)
+    return summary
+
+
+def _walking(store: RolloutStore, run: RunInfo, experiment, out: Path) -> dict:
+    """The walking report (:mod:`evopolctl.report.walking`): energy, CoM, ZMP, springs, spectrum, video."""
+    from evopolctl.report.walking import walking_report
+
+    rollouts = store.rollouts(run.run_id)
+    summary: dict = {"run": run.run_id, "name": run.name, "task": run.task, "status": run.status.value,
+                     "n_rollouts": run.n_rollouts, "best_reward": run.best_reward, "best_rollout": run.best_rollout,
+                     "resolution": run.resolution, "seed": run.seed, "variant": run.config.get("variant"),
+                     "final_reward": rollouts[-1].reward if rollouts else None}
+    figures.reward_figure(out / "rewards.png", rollouts, f"run {run.run_id}: reward per rollout")
+    entries, walking = walking_report(store, run, experiment.task, out)
+    entries.append(("rewards.png", "Reward per rollout and the number of knots"))
+    summary.update(walking)
     (out / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
     entries.append(("summary.json", "Summary (JSON)"))
     write_index(out / "index.html", f"evopolctl report: run {run.run_id} ({run.name})", entries)
