@@ -18,6 +18,17 @@ rollouts_app = typer.Typer(help="List and inspect the rollouts of a run.", no_ar
 RunArg = Annotated[str, typer.Argument(help="Run id or name.")]
 
 
+def _show(doc: dict, as_json: bool) -> None:
+    """One record: a JSON document, or a two-column table of its fields."""
+    if as_json:
+        print_json(doc)
+        return
+    table = Table("field", "value", show_header=False)
+    for k, v in doc.items():
+        table.add_row(k, "" if v is None else str(v))
+    out.print(table)
+
+
 def _fmt(x: float | None, spec: str = ".6g") -> str:
     return "" if x is None else format(x, spec)
 
@@ -41,14 +52,7 @@ def runs_list(db: DbOpt = None, as_json: JsonOpt = False) -> None:
 def runs_show(run: RunArg, db: DbOpt = None, as_json: JsonOpt = False) -> None:
     """One run: status, progress, best rollout, resolution, where it came from."""
     with RolloutStore(db, create=False) as store:
-        doc = run_doc(store.get_run(run))
-    if as_json:
-        print_json(doc)
-        return
-    table = Table("field", "value", show_header=False)
-    for k, v in doc.items():
-        table.add_row(k, "" if v is None else str(v))
-    out.print(table)
+        _show(run_doc(store.get_run(run)), as_json)
 
 
 @rollouts_app.command("list")
@@ -80,14 +84,7 @@ def rollouts_show(
 ) -> None:
     """One rollout: knots, reward, status, metrics and the names of its traces."""
     with RolloutStore(db, create=False) as store:
-        doc = rollout_doc(store.rollout(store.get_run(run).run_id, index))
-    if as_json:
-        print_json(doc)
-        return
-    table = Table("field", "value", show_header=False)
-    for k, v in doc.items():
-        table.add_row(k, "" if v is None else str(v))
-    out.print(table)
+        _show(rollout_doc(store.rollout(store.get_run(run).run_id, index)), as_json)
 
 
 def export_cmd(
