@@ -41,6 +41,7 @@ def emulate(
     fast: Annotated[bool, typer.Option("--fast", help="Stream telemetry as fast as the link allows, not at the control rate.")] = False,
     heartbeat_interval: Annotated[float, typer.Option("--heartbeat-interval", min=0.001, help="Heartbeat period, s.")] = 0.1,
     heartbeat_timeout: Annotated[float, typer.Option("--heartbeat-timeout", min=0.002, help="A peer silent this long is lost, s.")] = 0.5,
+    frames_per_chunk: Annotated[int, typer.Option("--frames-per-chunk", min=1, max=1000, help="Telemetry frames per message.")] = 10,
     log: Annotated[Path | None, typer.Option("--log", help="Also append the bridge's events to this JSON-lines file.")] = None,
 ) -> None:
     """Run the bridge backed by the MuJoCo model of COMAN until Ctrl-C.
@@ -61,7 +62,7 @@ def emulate(
     existed = secret_path().exists()
     secret = load_secret(create=True)
     plant = MujocoPlant(load_sim_params(config) if config else SimParams())
-    cfg = BridgeConfig(host=host, port=port, realtime=not fast, faults=faults,
+    cfg = BridgeConfig(host=host, port=port, realtime=not fast, faults=faults, frames_per_chunk=frames_per_chunk,
                        heartbeat_interval=heartbeat_interval, heartbeat_timeout=heartbeat_timeout)
     handler = logging.StreamHandler(sys.stderr)
     handler.setFormatter(logging.Formatter("%(asctime)s bridge %(message)s"))

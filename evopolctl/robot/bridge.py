@@ -2,7 +2,8 @@
 
 On COMAN the plant is the real-time controller (Xenomai, RTnet, 1 kHz) and the bridge is a
 separate process beside it; here the plant is the MuJoCo model (:mod:`evopolctl.robot.emulator`).
-The bridge serves one session at a time: handshake (challenge-response on the shared secret),
+The bridge lets one authenticated session at a time hold the robot (an unauthenticated
+connection cannot lock others out): handshake (challenge-response on the shared secret),
 then upload -> arm -> start -> telemetry -> done, any number of times, until BYE.
 
 What the bridge does on its own, whatever the client says:
@@ -50,6 +51,8 @@ logger = logging.getLogger("evopolctl.robot.bridge")
 
 _SEA_COLUMNS = np.array([JOINT_NAMES.index(j) for j in SEA_JOINTS])
 _READING_FAULTS = (FaultKind.NAN, FaultKind.RANGE, FaultKind.SPRING)
+#: Connections open at once (handshakes included); one authenticated session holds the robot.
+MAX_CONNECTIONS = 8
 
 
 class BridgeConfig(BaseModel):
@@ -147,7 +150,8 @@ class BridgeServer:
         self._stop = threading.Event()
         self._listener: socket.socket | None = None
         self._accept_thread: threading.Thread | None = None
-        self._session: _Session | None = None
+        self._open: set[_Session] = set()
+        self._holder: _Session | None = None  # the authenticated session that holds the robot
         self._sessions = 0
         self._rollouts = 0
         self._fired: set[int] = set()
@@ -199,8 +203,8 @@ class BridgeServer:
         if self._listener is not None:
             self._listener.close()
         with self._lock:
-            session = self._session
-        if session is not None:
+            sessions = list(self._open)
+        for session in sessions:
             session.close()
             session.join()
         self.log("stopped")
@@ -216,13 +220,37 @@ class BridgeServer:
             peer_s = format_address(*peer[:2])
             self.log("connected", peer=peer_s)
             with self._lock:
-                busy = self._session is not None and self._session.alive
-                if not busy:
+                self._open = {s for s in self._open if s.alive}
+                full = len(self._open) >= MAX_CONNECTIONS
+                if not full:
                     self._sessions += 1
-                    self._session = _Session(self, sock, peer_s, self._sessions)
-                    self._session.start()
-            if busy:
-                _refuse_busy(self, sock, peer_s)
+                    session = _Session(self, sock, peer_s, self._sessions)
+                    self._open.add(session)
+                    session.start()
+            if full:
+                _refuse_busy(self, sock, peer_s, f"{MAX_CONNECTIONS} connections are open")
+
+    def claim(self, session: _Session) -> bool:
+        """Let an authenticated session hold the robot, unless another one does.
+
+        A holder whose client has said goodbye or hung up is waited for (up to a second), so a
+        client that reconnects right after its last session is not refused as busy.
+        """
+        deadline = time.monotonic() + 1.0
+        while True:
+            with self._lock:
+                holder = self._holder
+                if holder is None or holder is session or not holder.alive:
+                    self._holder = session
+                    return True
+            if not holder.ending or time.monotonic() > deadline:
+                return False
+            time.sleep(0.005)
+
+    def release(self, session: _Session) -> None:
+        with self._lock:
+            if self._holder is session:
+                self._holder = None
 
     # -- shared state ----------------------------------------------------------------------
 
@@ -290,11 +318,11 @@ class BridgeServer:
         return None
 
 
-def _refuse_busy(server: BridgeServer, sock: socket.socket, peer: str) -> None:
-    server.log("refused", peer=peer, code=RefusalCode.BUSY.value, reason="another session holds the robot")
+def _refuse_busy(server: BridgeServer, sock: socket.socket, peer: str, reason: str) -> None:
+    server.log("refused", peer=peer, code=RefusalCode.BUSY.value, reason=reason)
     try:
         sock.settimeout(1.0)
-        MessageStream(sock).send(Refused(code=RefusalCode.BUSY, reason="another session holds the robot"))
+        MessageStream(sock).send(Refused(code=RefusalCode.BUSY, reason=reason))
     except (ConnectionClosed, OSError):
         pass
     finally:
@@ -314,6 +342,7 @@ class _Session:
         self.inbox: queue.Queue = queue.Queue()
         self.closing = threading.Event()
         self.muted = False
+        self.ending = False  # the client said goodbye or hung up
         self.last_rx = time.monotonic()
         self._threads: list[threading.Thread] = []
         self._main = threading.Thread(target=self._run, name=f"bridge-session-{number}", daemon=True)
@@ -357,6 +386,7 @@ class _Session:
         except (ConnectionClosed, ProtocolError, TimeoutError, OSError) as exc:
             reason = f"{type(exc).__name__}: {exc}"
         finally:
+            self.server.release(self)
             self.close()
             self.sock.close()
             for th in self._threads:
@@ -393,6 +423,8 @@ class _Session:
             return self._refuse(RefusalCode.AUTH, f"not an auth: {exc}")
         if not isinstance(reply, Auth) or not auth.verify(auth.client_proof(self.server.secret, nonce, hello.nonce), reply.mac):
             return self._refuse(RefusalCode.AUTH, "authentication failed: wrong or missing secret")
+        if not self.server.claim(self):
+            return self._refuse(RefusalCode.BUSY, "another session holds the robot")
         self.stream.send(Welcome(mac=auth.bridge_proof(self.server.secret, hello.nonce, nonce), session=self.number,
                                  capabilities=self.server.capabilities))
         self.log("authenticated", client=hello.client)
@@ -407,9 +439,11 @@ class _Session:
             except TimeoutError:
                 continue
             except (ConnectionClosed, ProtocolError) as exc:
+                self.ending = True
                 self.inbox.put(_Gone(str(exc)))
                 return
             self.last_rx = time.monotonic()
+            self.ending = isinstance(msg, Bye)
             if not isinstance(msg, Heartbeat):
                 self.inbox.put(msg)
 
