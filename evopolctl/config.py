@@ -141,6 +141,9 @@ class WalkingTaskParams(_Strict):
 TaskParams = Annotated[FunctionTaskParams | ObstacleTaskParams | WalkingTaskParams, Field(discriminator="kind")]
 
 
+TASK_KINDS = ("function", "obstacles", "walking")
+
+
 class Experiment(_Strict):
     """One experiment file."""
 
@@ -160,7 +163,8 @@ def format_validation_error(exc: ValidationError, source: str) -> str:
     """One line per problem, naming the field as a dotted path."""
     lines = []
     for e in exc.errors():
-        loc = ".".join(str(p) for p in e["loc"] if not (isinstance(p, str) and p in ("function", "obstacles")))
+        # Drop the discriminator's tag (pydantic puts the task kind into the path).
+        loc = ".".join(str(p) for p in e["loc"] if not (isinstance(p, str) and p in TASK_KINDS))
         msg = "unknown field" if e["type"] == "extra_forbidden" else e["msg"]
         lines.append(f"{source}: {loc or '(top level)'}: {msg}")
     return "\n".join(lines)

@@ -9,6 +9,7 @@ resumes from the last committed rollout to exactly the run an uninterrupted proc
 from __future__ import annotations
 
 import contextlib
+import math
 import os
 import signal
 import time
@@ -16,12 +17,22 @@ from dataclasses import dataclass
 from typing import Callable, Iterator
 
 from evopolctl.config import Experiment, ScheduleKind, load_experiment
-from evopolctl.errors import ResumeRefused
+from evopolctl.errors import EvopolError, ResumeRefused, RolloutAborted
 from evopolctl.learners.power import Candidate, PoWER
 from evopolctl.learners.schedules import Progress, initial_resolution, next_resolution
+from evopolctl.policy import SplinePolicy
 from evopolctl.store.domain import Reparametrization, RolloutRecord, RolloutStatus, RunInfo, RunStatus
 from evopolctl.store.store import RolloutStore
 from evopolctl.tasks import Outcome, Task, make_task
+
+
+class RunAborted(EvopolError):
+    """A rollout was cut short by a fault: it is stored as aborted, the learner was not told,
+    and the run stops, resumable (``evopolctl resume`` asks for the same rollout again)."""
+
+    def __init__(self, run_id: int, index: int, reason: str):
+        super().__init__(f"rollout {index} of run {run_id} was aborted: {reason}")
+        self.run_id, self.index, self.reason = run_id, index, reason
 
 
 @dataclass(frozen=True)
@@ -94,11 +105,14 @@ def _sigint_deferred() -> Iterator[None]:
             raise KeyboardInterrupt
 
 
-def _record(candidate: Candidate, outcome: Outcome, duration: float) -> RolloutRecord:
+def _record(candidate: Candidate, outcome: Outcome, duration: float, stored_as: int | None = None) -> RolloutRecord:
     metrics = dict(outcome.metrics)
     metrics["n_clipped"] = candidate.n_clipped
+    index = candidate.index if stored_as is None else stored_as
+    if index != candidate.index:
+        metrics["learner_index"] = candidate.index
     return RolloutRecord(
-        index=candidate.index, iteration=candidate.iteration, resolution=candidate.resolution,
+        index=index, iteration=candidate.iteration, resolution=candidate.resolution,
         knots=candidate.params[0] if candidate.params.shape[0] == 1 else candidate.params,
         reward=outcome.reward, status=RolloutStatus(outcome.status), reason=outcome.reason,
         energy=outcome.energy, executor=outcome.executor, duration_s=duration, metrics=metrics,
@@ -106,13 +120,14 @@ def _record(candidate: Candidate, outcome: Outcome, duration: float) -> RolloutR
 
 
 def tell_and_grow(learner: PoWER, experiment: Experiment, candidate: Candidate, outcome: Outcome,
-                  duration: float) -> tuple[RolloutRecord, list[Reparametrization]]:
+                  duration: float, stored_as: int | None = None) -> tuple[RolloutRecord, list[Reparametrization]]:
     """Tell one executed rollout and, when that completed an iteration, apply the schedule.
 
-    Returns what the store records with the learner's new state.
+    ``stored_as`` is the rollout's index in the store (default: the candidate's). Returns
+    what the store records with the learner's new state.
     """
     regrown = []
-    if learner.tell(candidate, outcome.reward):
+    if learner.tell(candidate, outcome.reward, stored_as):
         target = next_resolution(experiment.schedule, Progress(
             iteration=learner.iterations_done + 1, n_iter=learner.n_iter, resolution=learner.resolution,
             last_grown=learner.last_grown, best_history=tuple(learner.best_history)))
@@ -122,17 +137,25 @@ def tell_and_grow(learner: PoWER, experiment: Experiment, candidate: Candidate, 
                               error=g.error, iteration=learner.iterations_done)
             for g in learner.grow(target)
         ]
-    return _record(candidate, outcome, duration), regrown
+    return _record(candidate, outcome, duration, stored_as), regrown
+
+
+def evaluate(task: Task, policies: tuple[SplinePolicy, ...]) -> tuple[Outcome, float]:
+    """Execute one rollout; (outcome, seconds). A rollout cut short by a fault
+    (:class:`RolloutAborted`) comes back as an outcome with status ``aborted``, no reward."""
+    t0 = time.perf_counter()
+    try:
+        outcome = task.evaluate(policies)
+    except RolloutAborted as exc:
+        outcome = Outcome(reward=math.nan, status="aborted", reason=exc.reason,
+                          metrics=getattr(exc, "metrics", {}), traces=getattr(exc, "traces", {}),
+                          executor=getattr(task, "executor_name", "none"))
+    return outcome, time.perf_counter() - t0
 
 
 def evaluate_serially(task: Task, candidates: list[Candidate]) -> list[tuple[Outcome, float]]:
     """Execute candidates one after another in this process; (outcome, seconds) each."""
-    results = []
-    for c in candidates:
-        t0 = time.perf_counter()
-        outcome = task.evaluate(c.policies)
-        results.append((outcome, time.perf_counter() - t0))
-    return results
+    return [evaluate(task, c.policies) for c in candidates]
 
 
 #: Runs a batch of candidates (in any order, on any workers) and returns their results in order.
@@ -151,25 +174,31 @@ def learn(store: RolloutStore, run: RunInfo, *, experiment: Experiment | None = 
     """
     experiment = experiment or experiment_of(run)
     task = task or make_task(experiment)
-    evaluate = evaluator or (lambda batch: evaluate_serially(task, batch))
+    evaluate_batch = evaluator or (lambda batch: evaluate_serially(task, batch))
     state = store.latest_state(run.run_id)
     learner = PoWER.from_state(state) if state else new_learner(experiment, task, run.seed)
     store.set_status(run.run_id, RunStatus.RUNNING)
+    next_index = store.get_run(run.run_id).n_rollouts  # store indices run ahead of the learner's after aborts
     done_now = 0
     try:
         while not learner.done and (max_rollouts is None or done_now < max_rollouts):
             batch = learner.ask_batch()
             if max_rollouts is not None:
                 batch = batch[: max_rollouts - done_now]
-            for candidate, (outcome, duration) in zip(batch, evaluate(batch)):
-                record, reparams = tell_and_grow(learner, experiment, candidate, outcome, duration)
+            for candidate, (outcome, duration) in zip(batch, evaluate_batch(batch)):
+                if outcome.status == "aborted":
+                    with _sigint_deferred():
+                        store.record(run.run_id, _record(candidate, outcome, duration, next_index), learner.state())
+                    raise RunAborted(run.run_id, next_index, outcome.reason or "aborted")
+                record, reparams = tell_and_grow(learner, experiment, candidate, outcome, duration, next_index)
                 with _sigint_deferred():
                     store.record(run.run_id, record, learner.state(), reparams)
+                next_index += 1
                 done_now += 1
                 if on_rollout is not None:
                     on_rollout(RolloutEvent(record.index, learner.n_rollouts, record.reward,
                                             learner.best.reward, learner.resolution))
-    except KeyboardInterrupt:
+    except (KeyboardInterrupt, RunAborted):
         store.set_status(run.run_id, RunStatus.INTERRUPTED)
         raise
     except BaseException:

@@ -11,7 +11,6 @@ cluster; the optional extra ``ray``).
 from __future__ import annotations
 
 import os
-import time
 from concurrent.futures import Executor, ProcessPoolExecutor
 from enum import Enum
 from typing import Callable, Iterable
@@ -39,9 +38,9 @@ def _init_worker(experiment_doc: dict) -> None:
 
 
 def _evaluate(params: np.ndarray, cyclic: bool) -> tuple[Outcome, float]:
-    t0 = time.perf_counter()
-    outcome = _TASK.evaluate(tuple(SplinePolicy(row, cyclic) for row in params))
-    return outcome, time.perf_counter() - t0
+    from evopolctl.loop import evaluate
+
+    return evaluate(_TASK, tuple(SplinePolicy(row, cyclic) for row in params))
 
 
 class PoolEvaluator:

@@ -16,11 +16,15 @@ from evopolctl.compare import DEFAULT_VARIANTS, VARIANTS, run_comparison
 from evopolctl.config import load_experiment
 from evopolctl.errors import BadInput
 from evopolctl.store.store import RolloutStore
+from evopolctl.errors import BadInput
+from evopolctl.tasks import Task, make_task
 from evopolctl.workers import Backend, PoolEvaluator
 
 WorkersOpt = Annotated[int, typer.Option("--workers", min=1, help="Workers that run a batch's rollouts (learn, resume) or the runs (compare) side by side; results do not depend on it.")]
 BackendOpt = Annotated[Backend, typer.Option("--backend", help="Where workers run: local processes or a Ray cluster.")]
 AddressOpt = Annotated[str | None, typer.Option("--address", help="Ray cluster address (--backend ray); unset: a local Ray instance.")]
+RobotOpt = Annotated[str | None, typer.Option("--robot", help="tcp://HOST:PORT of COMAN's bridge: execute the walking task's rollouts on the robot.")]
+YesOpt = Annotated[bool, typer.Option("--yes", help="With --robot: confirm every rollout without asking (a supervised batch).")]
 RolloutsOpt = Annotated[int | None, typer.Option("--rollouts", min=1, help="Stop after this many more rollouts (the run stays resumable).")]
 
 
@@ -40,8 +44,25 @@ def _evaluator(run, workers: int, backend: Backend, address: str | None) -> Pool
     return PoolEvaluator(loop.experiment_of(run), workers, backend, address)
 
 
+def _task(run, robot: str | None, yes: bool, workers: int) -> Task | None:
+    """The run's task, on the robot behind ``robot`` when it is given (else: the file's executor)."""
+    if robot is None:
+        return None
+    if workers != 1:
+        raise BadInput("--robot drives one robot: it takes no --workers")
+    from evopolctl.robot.adapter import RobotExecutor
+    from evopolctl.robot.operator import operator_for
+
+    experiment = loop.experiment_of(run)
+    params = experiment.task
+    sim = getattr(params, "sim", None)
+    confirm = getattr(params, "confirm", True)
+    return make_task(experiment, RobotExecutor(robot, sim_params=sim, operator=operator_for(yes or not confirm)))
+
+
 def _drive(store: RolloutStore, run, max_rollouts: int | None, db: str | None, as_json: bool,
-           workers: int = 1, backend: Backend = Backend.LOCAL, address: str | None = None) -> None:
+           workers: int = 1, backend: Backend = Backend.LOCAL, address: str | None = None,
+           task: Task | None = None) -> None:
     n_total = loop.experiment_of(run).learner.n_rollouts
     total = min(n_total - run.n_rollouts, max_rollouts or n_total)
     try:
@@ -49,10 +70,15 @@ def _drive(store: RolloutStore, run, max_rollouts: int | None, db: str | None, a
             def tick(ev: loop.RolloutEvent) -> None:
                 bar.update(0, advance=1, info=f"best {ev.best_reward:.4f}  knots {ev.resolution}")
 
-            finished = loop.learn(store, run, max_rollouts=max_rollouts, on_rollout=tick, evaluator=evaluator)
+            finished = loop.learn(store, run, task=task, max_rollouts=max_rollouts, on_rollout=tick,
+                                  evaluator=evaluator)
     except KeyboardInterrupt:
         err.print(f"interrupted: run {run.run_id} is stored and resumable; resume with:\n  {resume_hint(run.run_id, db)}")
         raise typer.Exit(130)
+    except loop.RunAborted as exc:
+        err.print(f"[red]aborted:[/red] {exc}\nthe rollout is stored as aborted and was not learned from; "
+                  f"when the fault is cleared, resume with:\n  {resume_hint(run.run_id, db)}", highlight=False)
+        raise typer.Exit(1)
     if as_json:
         print_json(run_doc(finished))
     else:
@@ -70,14 +96,18 @@ def learn(
     workers: WorkersOpt = 1,
     backend: BackendOpt = Backend.LOCAL,
     address: AddressOpt = None,
+    robot: RobotOpt = None,
+    yes: YesOpt = False,
     db: DbOpt = None,
     as_json: JsonOpt = False,
 ) -> None:
     """Start a learning run from an experiment file and execute its rollouts."""
     experiment = load_experiment(file)
+    if robot is not None and experiment.task.kind != "walking":
+        raise BadInput(f"--robot runs the walking task only; {file} has task {experiment.task.kind!r}")
     with RolloutStore(db) as store:
         run = loop.start_run(store, experiment, seed=seed, name=name, source=os.path.abspath(file))
-        _drive(store, run, rollouts, db, as_json, workers, backend, address)
+        _drive(store, run, rollouts, db, as_json, workers, backend, address, _task(run, robot, yes, workers))
 
 
 def resume(
@@ -86,6 +116,8 @@ def resume(
     workers: WorkersOpt = 1,
     backend: BackendOpt = Backend.LOCAL,
     address: AddressOpt = None,
+    robot: RobotOpt = None,
+    yes: YesOpt = False,
     db: DbOpt = None,
     as_json: JsonOpt = False,
 ) -> None:
@@ -93,7 +125,7 @@ def resume(
     with RolloutStore(db, create=False) as store:
         info = store.get_run(run)
         loop.check_resumable(info)
-        _drive(store, info, rollouts, db, as_json, workers, backend, address)
+        _drive(store, info, rollouts, db, as_json, workers, backend, address, _task(info, robot, yes, workers))
 
 
 def compare(

@@ -199,8 +199,12 @@ class PoWER:
         self._pending[index] = candidate
         return candidate
 
-    def tell(self, candidate: Candidate, reward: float) -> bool:
+    def tell(self, candidate: Candidate, reward: float, stored_as: int | None = None) -> bool:
         """Take the reward of ``candidate`` (the next rollout in index order) and update.
+
+        ``stored_as`` is the rollout's index in the store when that differs from the
+        candidate's (rollouts aborted by a fault take store indices but are never told); the
+        elite refers to rollouts by it.
 
         Returns True when this completed an iteration: then the mean and the variance were
         updated, and the schedule may grow the policy.
@@ -212,7 +216,7 @@ class PoWER:
         del self._pending[candidate.index]
         iteration = self.iteration_of(self.n_told)
         self.n_told += 1
-        self._admit(EliteEntry(candidate.index, float(reward), candidate.params))
+        self._admit(EliteEntry(candidate.index if stored_as is None else stored_as, float(reward), candidate.params))
         if not self.done and self.iteration_of(self.n_told) == iteration:
             return False
         self.best_history = (self.best_history + [self.best.reward])[-HISTORY:]

@@ -3,12 +3,16 @@
 from __future__ import annotations
 
 from evopolctl.config import Experiment, FunctionTaskParams, ObstacleTaskParams, WalkingTaskParams
+from evopolctl.errors import BadInput
 from evopolctl.tasks.base import Outcome, Task
 
 
-def make_task(experiment: Experiment) -> Task:
-    """The task an experiment file describes."""
+def make_task(experiment: Experiment, executor=None) -> Task:
+    """The task an experiment file describes; ``executor`` (the walking task only) replaces
+    the one the file names, e.g. the hardware adapter of ``learn --robot``."""
     params = experiment.task
+    if executor is not None and not isinstance(params, WalkingTaskParams):
+        raise BadInput(f"--robot runs the walking task only; this experiment's task is {params.kind!r}")
     if isinstance(params, FunctionTaskParams):
         from evopolctl.tasks.function import FunctionTask
 
@@ -20,7 +24,7 @@ def make_task(experiment: Experiment) -> Task:
     if isinstance(params, WalkingTaskParams):
         from evopolctl.tasks.walking import WalkingTask
 
-        return WalkingTask(params)
+        return WalkingTask(params, executor)
     raise TypeError(f"no task for {type(params).__name__}")
 
 

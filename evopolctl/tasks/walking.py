@@ -12,10 +12,14 @@ A rollout that cannot be walked is never a crash. It gets the reward ``failure_r
 a reason:
 
 - ``failed``: the gait generator refuses the policy (a spline that overshoots the height range
-  or falls faster than gravity: :class:`~evopolctl.errors.GaitError`), or the robot falls;
-- ``aborted``: the executor stopped it (the robot's safety checks or operator), a spring
-  deflection reached ``deflection_limit_deg``, or the measured ZMP was inside the support
-  polygon for less than ``zmp_inside_min`` of the supported samples.
+  or falls faster than gravity: :class:`~evopolctl.errors.GaitError`), the robot falls, a
+  spring deflection reached ``deflection_limit_deg``, or the measured ZMP was inside the
+  support polygon for less than ``zmp_inside_min`` of the supported samples.
+
+A rollout cut short by a fault that is not the policy's doing (the hardware executor's
+:class:`~evopolctl.errors.RolloutAborted`: a dropped connection, a telemetry gap, the
+operator) is not judged here: the exception reaches the learning loop, which stores the
+rollout as ``aborted``, does not tell the learner, and stops the run for ``resume``.
 """
 
 from __future__ import annotations
@@ -148,10 +152,10 @@ class WalkingTask:
         if status != "ok":
             return self._failure(status, result.reason or status, metrics=metrics, traces=traces)
         if m["max_deflection_deg"] >= p.deflection_limit_deg:
-            return self._failure("aborted", f"spring deflection {m['max_deflection_deg']:.2f} deg reached the "
+            return self._failure("failed", f"spring deflection {m['max_deflection_deg']:.2f} deg reached the "
                                  f"{p.deflection_limit_deg:g} deg limit", energy=energy, metrics=metrics, traces=traces)
         if m["zmp_inside_fraction"] < p.zmp_inside_min:
-            return self._failure("aborted", f"measured ZMP inside the support polygon for "
+            return self._failure("failed", f"measured ZMP inside the support polygon for "
                                  f"{100 * m['zmp_inside_fraction']:.2f} % of the supported samples "
                                  f"(at least {100 * p.zmp_inside_min:g} % required)",
                                  energy=energy, metrics=metrics, traces=traces)

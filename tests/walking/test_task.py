@@ -69,8 +69,8 @@ def test_an_unplannable_policy_is_a_failed_rollout_with_the_failure_reward(task,
 
 @pytest.mark.parametrize("change, status, words", [
     ({"status": RolloutStatus.FAILED, "reason": "fell: waist tilted 30.0 deg"}, "failed", "fell"),
-    ({"metrics": {"max_deflection_deg": 11.25}}, "aborted", "spring deflection"),
-    ({"metrics": {"zmp_inside_fraction": 0.9}}, "aborted", "measured ZMP"),
+    ({"metrics": {"max_deflection_deg": 11.25}}, "failed", "spring deflection"),
+    ({"metrics": {"zmp_inside_fraction": 0.9}}, "failed", "measured ZMP"),
 ])
 def test_falls_and_limits_get_the_failure_reward_and_a_reason(nominal, task, short_params, change, status, words):
     pattern, result, _ = nominal
