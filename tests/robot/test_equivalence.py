@@ -1,18 +1,26 @@
 """The same GaitPattern through RobotExecutor -> loopback emulator -> MuJoCo equals MujocoExecutor directly."""
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 
+from evopolctl.config import load_experiment
 from evopolctl.errors import BadInput
 from evopolctl.gait.com_height import policy_from_knots
 from evopolctl.gait.params import GaitParams
 from evopolctl.gait.pattern import plan_gait
+from evopolctl.policy import SplinePolicy
 from evopolctl.robot.bridge import BridgeConfig, BridgeServer
 from evopolctl.robot.emulator import MujocoPlant
 from evopolctl.sim.executor import MujocoExecutor, RolloutStatus
 from evopolctl.sim.params import SimParams
+from evopolctl.tasks.walking import WalkingTask
 
 from tests.robot.conftest import FAST, SECRET, assert_same_outcome, robot_executor
+
+RUNS = Path(__file__).resolve().parents[2] / "runs"
+SHORT_GAIT = dict(wait_1=0.2, initialization=0.3, wait_2=0.5, wait_end=0.3, n_cycles=1)
 
 
 def test_emulated_rollout_has_the_simulation_executors_traces_and_energies(bridge, short_pattern, short_direct):
@@ -27,7 +35,7 @@ def test_emulated_rollout_has_the_simulation_executors_traces_and_energies(bridg
 
 def test_a_sequence_of_policies_gives_the_same_rollouts_as_the_simulation(bridge):
     """As a learning run would: several candidates, one emulator, one session per rollout."""
-    gait = GaitParams(wait_1=0.2, initialization=0.3, wait_2=0.5, wait_end=0.3, n_cycles=1)
+    gait = GaitParams(**SHORT_GAIT)
     server = bridge()
     robot, sim = robot_executor(server), MujocoExecutor()
     for knots in ([0.5, 0.5, 0.5], [0.2, 0.8, 0.2], [0.7, 0.4, 0.9, 0.7]):
@@ -64,3 +72,19 @@ def test_the_whole_table1_gait_streams_all_frames_and_matches_the_simulation(bri
     assert ex.last_recording.n == pattern.n == 15551
     np.testing.assert_array_equal(ex.last_recording.seq, np.arange(pattern.n))
     assert_same_outcome(out, MujocoExecutor().run(pattern))
+
+
+def test_the_walking_task_gets_the_same_rewards_and_energies_through_the_emulator(bridge):
+    """The walking task of runs/walking-sim.toml (short waits, one cycle) on either executor."""
+    params = load_experiment(RUNS / "walking-sim.toml").task
+    params = params.model_copy(update={"gait": params.gait.model_copy(update=SHORT_GAIT)})
+    server = bridge()
+    sim = WalkingTask(params)
+    robot = WalkingTask(params, executor=robot_executor(server, sim_params=params.sim))
+    for knots in ([0.5, 0.5, 0.5, 0.5, 0.5], [0.3, 0.7, 0.4, 0.6, 0.3]):
+        policy = (SplinePolicy(np.array(knots), cyclic=True),)
+        a, b = sim.evaluate(policy), robot.evaluate(policy)
+        assert (b.status, b.reward, b.energy) == (a.status, a.reward, a.energy) and b.executor == "robot"
+        assert set(b.traces) == set(a.traces)
+        for name, want in a.traces.items():
+            np.testing.assert_allclose(b.traces[name], want, rtol=0, atol=1e-6, equal_nan=True, err_msg=name)
