@@ -9,14 +9,13 @@ from __future__ import annotations
 
 import hashlib
 import json
-import tomllib
 from enum import Enum
 from pathlib import Path
 from typing import Annotated, Literal
 
-from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
+from pydantic import BaseModel, ConfigDict, Field, model_validator
 
-from evopolctl.errors import ConfigError
+from evopolctl.tables import read_toml, validate
 from evopolctl.gait.params import GaitParams
 from evopolctl.sim.params import SimParams
 
@@ -159,40 +158,14 @@ class Experiment(_Strict):
         return hashlib.sha256(json.dumps(doc, sort_keys=True).encode()).hexdigest()
 
 
-def format_validation_error(exc: ValidationError, source: str) -> str:
-    """One line per problem, naming the field as a dotted path."""
-    lines = []
-    for e in exc.errors():
-        # Drop the discriminator's tag (pydantic puts the task kind into the path).
-        loc = ".".join(str(p) for p in e["loc"] if not (isinstance(p, str) and p in TASK_KINDS))
-        msg = "unknown field" if e["type"] == "extra_forbidden" else e["msg"]
-        lines.append(f"{source}: {loc or '(top level)'}: {msg}")
-    return "\n".join(lines)
-
-
 def validate_experiment(doc: dict, source: str = "experiment") -> Experiment:
     """Validate a parsed experiment document; problems become a :class:`ConfigError`."""
-    try:
-        return Experiment.model_validate(doc)
-    except ValidationError as exc:
-        raise ConfigError(format_validation_error(exc, source)) from None
-
-
-def load_toml(path: str | Path) -> dict:
-    """Read a TOML file; a missing file or bad syntax is a :class:`ConfigError`."""
-    p = Path(path)
-    try:
-        with p.open("rb") as fh:
-            return tomllib.load(fh)
-    except FileNotFoundError:
-        raise ConfigError(f"{p}: no such file") from None
-    except tomllib.TOMLDecodeError as exc:
-        raise ConfigError(f"{p}: not valid TOML: {exc}") from None
+    return validate(Experiment, doc, source, drop=TASK_KINDS)
 
 
 def load_experiment(path: str | Path) -> Experiment:
     """Read and validate an experiment file."""
-    return validate_experiment(load_toml(path), str(path))
+    return validate_experiment(read_toml(path), str(path))
 
 
 def json_schema() -> dict:

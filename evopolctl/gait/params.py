@@ -6,15 +6,14 @@ says why each was chosen. Lengths in metres, times in seconds, angles in radians
 
 from __future__ import annotations
 
-import tomllib
 from pathlib import Path
 from typing import Any
 
 import numpy as np
-from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
+from pydantic import BaseModel, ConfigDict, Field, model_validator
 
 from evopolctl.coman import GEOMETRY
-from evopolctl.errors import ConfigError
+from evopolctl.tables import find_table, read_toml, validate
 
 
 class GaitParams(BaseModel):
@@ -91,41 +90,20 @@ class GaitParams(BaseModel):
         return self.height_min + (self.height_max - self.height_min) * value
 
 
-def gait_params_from_mapping(doc: dict[str, Any], prefix: str = "") -> GaitParams:
-    """Validate a gait table; a ValidationError becomes a ConfigError naming each bad field.
-
-    Parameters
-    ----------
-    doc : dict
-        The table's keys and values.
-    prefix : str
-        Put before field names in messages (``"gait."`` for an experiment file's table).
-    """
-    try:
-        return GaitParams.model_validate(doc)
-    except ValidationError as exc:
-        fields = "; ".join(f"{prefix}{'.'.join(str(p) for p in e['loc']) or '(table)'}: {e['msg']}"
-                           for e in exc.errors())
-        raise ConfigError(f"invalid gait parameters: {fields}") from exc
+def gait_params_from_mapping(doc: dict[str, Any], prefix: str = "", where: str = "gait") -> GaitParams:
+    """Validate a gait table; problems become a ConfigError naming each field (after ``prefix``)."""
+    return validate(GaitParams, doc, where, prefix)
 
 
 def load_gait_params(path: str | Path) -> GaitParams:
-    """Read gait parameters from a TOML file: an experiment file's ``[gait]`` table, or a bare table.
+    """Gait parameters from a TOML file: its ``[gait]`` table, an experiment's ``[task.gait]``,
+    or a bare table.
 
     Raises
     ------
     ConfigError
         The file cannot be read or parsed, or a field does not validate (the message names it).
     """
-    p = Path(path)
-    try:
-        doc = tomllib.loads(p.read_text(encoding="utf-8"))
-    except OSError as exc:
-        raise ConfigError(f"{p}: cannot read: {exc.strerror or exc}") from exc
-    except tomllib.TOMLDecodeError as exc:
-        raise ConfigError(f"{p}: not valid TOML: {exc}") from exc
-    table, prefix = (doc["gait"], "gait.") if isinstance(doc.get("gait"), dict) else (doc, "")
-    try:
-        return gait_params_from_mapping(table, prefix)
-    except ConfigError as exc:
-        raise ConfigError(f"{p}: {exc}") from exc.__cause__
+    doc = read_toml(path)
+    table, prefix = find_table(doc, "gait", str(path)) or (doc, "")
+    return gait_params_from_mapping(table, prefix, str(path))

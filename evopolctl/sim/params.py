@@ -2,14 +2,12 @@
 
 from __future__ import annotations
 
-import tomllib
 from pathlib import Path
-from typing import Any
 
-from pydantic import BaseModel, ConfigDict, Field, ValidationError
+from pydantic import BaseModel, ConfigDict, Field
 
 from evopolctl.energy import EnergyVariant
-from evopolctl.errors import ConfigError
+from evopolctl.tables import find_table, read_toml, validate
 
 
 class SimParams(BaseModel):
@@ -39,31 +37,15 @@ class SimParams(BaseModel):
     )
 
 
-def sim_params_from_mapping(doc: dict[str, Any], where: str = "sim") -> SimParams:
-    """Validate a ``[sim]`` table; a ValidationError becomes a ConfigError naming each bad field."""
-    try:
-        return SimParams.model_validate(doc)
-    except ValidationError as exc:
-        fields = "; ".join(f"{'.'.join(str(p) for p in (where, *e['loc']))}: {e['msg']}" for e in exc.errors())
-        raise ConfigError(f"invalid sim parameters: {fields}") from exc
-
-
 def load_sim_params(path: str | Path) -> SimParams:
-    """The ``[sim]`` table of a TOML file (defaults where the file has none).
+    """The ``[sim]`` table of a TOML file, or of an experiment's ``[task.sim]`` (defaults where
+    the file has none).
 
     Raises
     ------
     ConfigError
         The file cannot be read or parsed, ``sim`` is not a table, or a field does not validate.
     """
-    p = Path(path)
-    try:
-        doc = tomllib.loads(p.read_text(encoding="utf-8"))
-    except OSError as exc:
-        raise ConfigError(f"{p}: cannot read: {exc.strerror or exc}") from exc
-    except tomllib.TOMLDecodeError as exc:
-        raise ConfigError(f"{p}: not valid TOML: {exc}") from exc
-    table = doc.get("sim", {})
-    if not isinstance(table, dict):
-        raise ConfigError(f"{p.name}: sim: must be a table")
-    return sim_params_from_mapping(table, f"{p.name}: sim")
+    found = find_table(read_toml(path), "sim", str(path))
+    table, prefix = found or ({}, "sim.")
+    return validate(SimParams, table, str(path), prefix)

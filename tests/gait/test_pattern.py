@@ -64,7 +64,7 @@ def test_npz_dict_has_the_cli_names(short_params):
 
 
 def test_params_forbid_unknown_fields_and_name_the_bad_one():
-    with pytest.raises(ConfigError, match=r"gait\.stride_lenght: Extra inputs"):
+    with pytest.raises(ConfigError, match=r"gait\.stride_lenght: unknown field"):
         gait_params_from_mapping({"stride_lenght": 0.1}, "gait.")
     with pytest.raises(ConfigError, match=r"single_support: Input should be greater than 0"):
         gait_params_from_mapping({"single_support": 0.0})
