@@ -195,6 +195,10 @@ class BridgeServer:
         host, port = self._listener.getsockname()[:2]
         return format_address(host, port)
 
+    @property
+    def stopping(self) -> bool:
+        return self._stop.is_set()
+
     def stop(self) -> None:
         """Stop listening, end the session in progress, join the threads."""
         self._stop.set()
@@ -520,7 +524,7 @@ class _Session:
     def _command(self) -> Any:
         """The next command, or a _Stop when the client's heartbeat is lost."""
         while True:
-            if self.closing.is_set() or self.server._stop.is_set():
+            if self.closing.is_set() or self.server.stopping:
                 return _Stop("bridge stopped", close=True)
             lost = self._lost()
             if lost is not None:
@@ -532,7 +536,7 @@ class _Session:
 
     def _poll(self) -> _Stop | None:
         """While running: act on an e-stop, a goodbye, a drop or a lost heartbeat, without waiting."""
-        if self.closing.is_set() or self.server._stop.is_set():
+        if self.closing.is_set() or self.server.stopping:
             return _Stop("bridge stopped", close=True)
         while True:
             try:
