@@ -105,6 +105,8 @@ def learn(
     experiment = load_experiment(file)
     if robot is not None and experiment.task.kind != "walking":
         raise BadInput(f"--robot runs the walking task only; {file} has task {experiment.task.kind!r}")
+    if robot is not None and workers != 1:
+        raise BadInput("--robot drives one robot: it takes no --workers")
     with RolloutStore(db) as store:
         run = loop.start_run(store, experiment, seed=seed, name=name, source=os.path.abspath(file))
         _drive(store, run, rollouts, db, as_json, workers, backend, address, _task(run, robot, yes, workers))
