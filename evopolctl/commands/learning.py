@@ -107,6 +107,8 @@ def learn(
         raise BadInput(f"--robot runs the walking task only; {file} has task {experiment.task.kind!r}")
     if robot is not None and workers != 1:
         raise BadInput("--robot drives one robot: it takes no --workers")
+    if robot is None and getattr(experiment.task, "executor", None) == "robot":
+        raise BadInput(f"{file}: task.executor = \"robot\": name the robot's bridge with --robot tcp://HOST:PORT")
     with RolloutStore(db) as store:
         run = loop.start_run(store, experiment, seed=seed, name=name, source=os.path.abspath(file))
         _drive(store, run, rollouts, db, as_json, workers, backend, address, _task(run, robot, yes, workers))

@@ -101,3 +101,16 @@ def test_a_ladder_must_rise(run_cli, tmp_path, db):
             "[[schedule.ladder]]\nknots = 5\nreward = 0.4\nby_iteration = 40\n")
     code, _, err = run_cli("learn", str(write(tmp_path, text)), "--db", db)
     assert code == 2 and "ladder knots must rise" in err
+
+
+def test_a_robot_experiment_without_a_robot_is_bad_input_and_leaves_no_run(run_cli, tmp_path, db):
+    from .conftest import RUNS
+
+    code, _, err = run_cli("learn", str(RUNS / "walking-coman.toml"), "--db", db)
+    assert code == 2 and "--robot tcp://HOST:PORT" in err
+    assert not (tmp_path / "store.db").exists()
+
+
+def test_robot_for_a_task_other_than_walking_is_bad_input(run_cli, small_function, db):
+    code, _, err = run_cli("learn", str(small_function), "--robot", "tcp://127.0.0.1:1", "--db", db)
+    assert code == 2 and "walking task only" in err
