@@ -39,7 +39,8 @@ from evopolctl.robot.errors import AbortCode, RobotAborted
 from evopolctl.robot.operator import ConsolePrompt, Decision, Operator, RolloutSummary
 from evopolctl.robot.protocol import Capabilities, Upload, parse_address, upload_digest
 from evopolctl.robot.safety import SafetyLimits, SafetyReport, check_pattern
-from evopolctl.sim.executor import RolloutStatus, SimOutcome, _zmp_inside, measured_zmp, roll_pitch_yaw, tilt
+from evopolctl.sim.executor import (RolloutStatus, SimOutcome, measured_zmp, planned_traces, roll_pitch_yaw, tilt,
+                                    zmp_inside_fraction)
 from evopolctl.sim.params import SimParams
 
 if TYPE_CHECKING:
@@ -175,15 +176,7 @@ class RobotExecutor:
             "com": ch["com"],
             "zmp_measured": zmp,
             "foot_force_z": fz,
-            "com_planned": pattern.com[:k],
-            "zmp_ref": pattern.zmp_ref[:k],
-            "foot_left": pattern.foot_left[:k],
-            "foot_right": pattern.foot_right[:k],
-            "contact": pattern.contact[:k],
-            "foot_size": pattern.foot_size,
-            "phase": pattern.phase[:k],
-            "cycle": pattern.cycle[:k],
-            "measured": pattern.measured[:k],
+            **planned_traces(pattern, k),
             "imu_gyro": ch["imu_gyro"],
             "imu_acc": ch["imu_acc"],
             "foot_wrench": ch["foot_wrench"],
@@ -199,7 +192,7 @@ class RobotExecutor:
             "n_cycles": n_cycles,
             "max_deflection_deg": float(np.rad2deg(np.abs(deflection).max())),
             "max_deflection_by_joint_deg": dict(zip(SEA_JOINTS, np.rad2deg(np.abs(deflection).max(axis=0)).tolist())),
-            "zmp_inside_fraction": _zmp_inside(pattern, zmp, k),
+            "zmp_inside_fraction": zmp_inside_fraction(pattern, zmp, k),
             "distance_walked": float(ch["com"][-1, 0] - ch["com"][0, 0]),
             "distance_planned": float(pattern.com[-1, 0] - pattern.com[0, 0]),
             "max_tilt_deg": float(np.rad2deg(tilt(ch["imu_quat"]).max())),

@@ -290,18 +290,10 @@ class MujocoExecutor:
             "com": sensors[sel, cm.sensor_com : cm.sensor_com + 3],
             "zmp_measured": zmp[sel],
             "foot_force_z": fz[sel],
-            "com_planned": pattern.com[:n],
-            "zmp_ref": pattern.zmp_ref[:n],
-            "foot_left": pattern.foot_left[:n],
-            "foot_right": pattern.foot_right[:n],
-            "contact": pattern.contact[:n],
-            "foot_size": pattern.foot_size,
-            "phase": pattern.phase[:n],
-            "cycle": pattern.cycle[:n],
-            "measured": pattern.measured[:n],
+            **planned_traces(pattern, n),
         }
         complete = reason is None
-        inside = _zmp_inside(pattern, traces["zmp_measured"], n)
+        inside = zmp_inside_fraction(pattern, traces["zmp_measured"], n)
         metrics: dict[str, Any] = {
             "fell": not complete,
             "reason": reason,
@@ -326,8 +318,24 @@ class MujocoExecutor:
         return SimOutcome(status=status, reason=reason, traces=traces, metrics=metrics)
 
 
-def _zmp_inside(pattern: GaitPattern, zmp: np.ndarray, n: int) -> float:
-    """Fraction of the supported samples (single and double) whose measured ZMP is in the polygon."""
+def planned_traces(pattern: GaitPattern, n: int) -> dict[str, np.ndarray]:
+    """The plan's arrays kept beside a rollout's measurements, its first ``n`` samples."""
+    return {
+        "com_planned": pattern.com[:n],
+        "zmp_ref": pattern.zmp_ref[:n],
+        "foot_left": pattern.foot_left[:n],
+        "foot_right": pattern.foot_right[:n],
+        "contact": pattern.contact[:n],
+        "foot_size": pattern.foot_size,
+        "phase": pattern.phase[:n],
+        "cycle": pattern.cycle[:n],
+        "measured": pattern.measured[:n],
+    }
+
+
+def zmp_inside_fraction(pattern: GaitPattern, zmp: np.ndarray, n: int) -> float:
+    """Fraction of the first ``n`` supported samples (single and double support) whose
+    measured ZMP, shape (n, 2), is in the support polygon."""
     supported = pattern.contact[:n].any(axis=1)
     inside = np.zeros(pattern.n, dtype=bool)
     pts = np.full((pattern.n, 2), np.nan)
