@@ -23,7 +23,7 @@ from evopolctl.coman import GEOMETRY, JOINT_NAMES, SAGITTAL_JOINTS, SEA_JOINTS  
 from evopolctl.compare import energy_summary, group_runs  # noqa: E402
 from evopolctl.config import WalkingTaskParams  # noqa: E402
 from evopolctl.policy import SplinePolicy  # noqa: E402
-from evopolctl.store.domain import Rollout, RolloutStatus, RunInfo  # noqa: E402
+from evopolctl.store.domain import Rollout, RolloutStatus, RunInfo, RunStatus  # noqa: E402
 from evopolctl.store.store import RolloutStore  # noqa: E402
 from evopolctl.tasks.walking import heel_strikes  # noqa: E402
 
@@ -378,7 +378,9 @@ def walking_report(store: RolloutStore, run: RunInfo, params: WalkingTaskParams,
         summary["best_constant"] = ("no constant-height sweep of this experiment in the store: "
                                     "`evopolctl compare FILE --variants sweep --seeds 1` adds one")
 
-    seeded = {v: lst for v, lst in baselines.items() if v != "sweep"}
+    # Only finished runs: a comparison still being learned has runs with few or no rollouts.
+    seeded = {v: [r for r in lst if r.status is RunStatus.FINISHED] for v, lst in baselines.items() if v != "sweep"}
+    seeded = {v: lst for v, lst in seeded.items() if lst}
     if seeded:
         curves, table = {}, {}
         for v, lst in seeded.items():
