@@ -1,12 +1,19 @@
-"""Scaling: the 20-seed experiment-1 comparison on 1 and 2 workers; rollouts/s into each store.
+"""Scaling: comparisons on 1 and 2 workers; rollouts/s into each store.
 
     python benchmarks/bench_scaling.py [--seeds 20] [--postgres URL]
 
-The comparison (fixed 30 vs linear 4 -> 30, 101 rollouts per run, every rollout stored) is
-timed with one worker and with two, in the same run, on a fresh SQLite store each; both must
-give the same results. Then rollouts per second of the plain learning loop into SQLite and,
-with ``--postgres`` (or EVOPOL_TEST_POSTGRES), into PostgreSQL. Figures are printed and merged
-into benchmarks/results.json under "scaling".
+Timed with one worker and with two, in the same run, each on a fresh store, and checked to
+give the same results:
+
+- the 20-seed experiment-1 comparison (fixed 30 vs linear 4 -> 30, 101 rollouts per run,
+  every rollout stored) on SQLite and, with ``--postgres`` (or EVOPOL_TEST_POSTGRES), on
+  PostgreSQL. A rollout of experiment 1 costs ~50 us, so this comparison is bound by the
+  store's commits, and SQLite takes one writer at a time;
+- a walking comparison (2 seeds x fixed/evolving, a one-cycle gait, 6 rollouts per run) on
+  SQLite, where the rollouts (MuJoCo) dominate.
+
+Then rollouts per second of the plain learning loop into SQLite (and PostgreSQL). Figures
+are printed and merged into benchmarks/results.json under "scaling".
 """
 
 from __future__ import annotations
@@ -29,8 +36,27 @@ from bench_learning import merge_results
 RUNS = Path(__file__).resolve().parents[1] / "runs"
 
 
-def timed_comparison(db: str, seeds: int, workers: int) -> tuple[float, dict]:
-    experiment = load_experiment(RUNS / "function.toml")
+WALKING_SHORT = """
+[task.gait]
+wait_1 = 0.2
+initialization = 0.3
+wait_2 = 0.5
+wait_end = 0.3
+n_cycles = 1
+"""
+
+
+def short_walking(folder: Path) -> Path:
+    """runs/walking-sim.toml with a one-cycle gait and 5 iterations."""
+    text = (RUNS / "walking-sim.toml").read_text()
+    head = text[: text.index("[task.gait]")].replace("n_iter = 179", "n_iter = 5")
+    path = folder / "walking-short.toml"
+    path.write_text(head + WALKING_SHORT + "\n" + text[text.index("[task.sim]"):])
+    return path
+
+
+def timed_comparison(db: str, seeds: int, workers: int, file: Path = RUNS / "function.toml") -> tuple[float, dict]:
+    experiment = load_experiment(file)
     with RolloutStore(db) as store:
         t0 = time.perf_counter()
         doc = run_comparison(store, experiment, seeds=seeds, workers=workers, group="bench")
@@ -47,8 +73,8 @@ def rollouts_per_second(db: str, n_iter: int = 500) -> float:
         return done.n_rollouts / (time.perf_counter() - t0)
 
 
-def fresh_postgres(admin_url: str) -> tuple[str, callable]:
-    name = f"evopol_bench_{os.getpid()}"
+def fresh_postgres(admin_url: str, name: str) -> tuple[str, callable]:
+    """A new empty database on the server, and the function that drops it."""
     admin = sa.create_engine(admin_url, isolation_level="AUTOCOMMIT")
     with admin.connect() as c:
         c.execute(sa.text(f'DROP DATABASE IF EXISTS "{name}" WITH (FORCE)'))
@@ -69,20 +95,26 @@ def main() -> None:
                     help="admin URL of a PostgreSQL server (a database is created and dropped)")
     args = ap.parse_args()
     out: dict = {"seeds": args.seeds, "cpus": os.cpu_count()}
-    with tempfile.TemporaryDirectory() as tmp:
-        t1, r1 = timed_comparison(str(Path(tmp) / "w1.db"), args.seeds, 1)
-        t2, r2 = timed_comparison(str(Path(tmp) / "w2.db"), args.seeds, 2)
+    def both(name: str, dbs: tuple[str, str], seeds: int, file: Path = RUNS / "function.toml") -> None:
+        t1, r1 = timed_comparison(dbs[0], seeds, 1, file)
+        t2, r2 = timed_comparison(dbs[1], seeds, 2, file)
         assert r1 == r2, (r1, r2)
-        out["compare"] = {"workers_1_s": t1, "workers_2_s": t2, "speedup": t1 / t2, "final_mean": r1}
-        print(f"compare runs/function.toml --seeds {args.seeds}: 1 worker {t1:.1f} s, 2 workers {t2:.1f} s, "
-              f"speed-up {t1 / t2:.2f}x (same results: {r1})")
-        out["rollouts_per_s"] = {"sqlite": rollouts_per_second(str(Path(tmp) / "rate.db"))}
+        out[name] = {"workers_1_s": t1, "workers_2_s": t2, "speedup": t1 / t2, "final_mean": r1}
+        print(f"{name}: 1 worker {t1:.1f} s, 2 workers {t2:.1f} s, speed-up {t1 / t2:.2f}x (same results: {r1})")
+
+    with tempfile.TemporaryDirectory() as tmp:
+        folder = Path(tmp)
+        both(f"compare_function_{args.seeds}_seeds_sqlite", (str(folder / "w1.db"), str(folder / "w2.db")), args.seeds)
+        both("compare_walking_2_seeds_sqlite", (str(folder / "k1.db"), str(folder / "k2.db")), 2, short_walking(folder))
+        out["rollouts_per_s"] = {"sqlite": rollouts_per_second(str(folder / "rate.db"))}
     if args.postgres:
-        url, drop = fresh_postgres(args.postgres)
+        dbs = [fresh_postgres(args.postgres, f"evopol_bench_{i}") for i in range(3)]
         try:
-            out["rollouts_per_s"]["postgresql"] = rollouts_per_second(url)
+            both(f"compare_function_{args.seeds}_seeds_postgresql", (dbs[0][0], dbs[1][0]), args.seeds)
+            out["rollouts_per_s"]["postgresql"] = rollouts_per_second(dbs[2][0])
         finally:
-            drop()
+            for _, drop in dbs:
+                drop()
     for backend, rate in out["rollouts_per_s"].items():
         print(f"learning loop into {backend}: {rate:.0f} rollouts/s (experiment 1, no traces)")
     merge_results("scaling", out)
