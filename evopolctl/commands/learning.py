@@ -16,7 +16,6 @@ from evopolctl.compare import DEFAULT_VARIANTS, VARIANTS, run_comparison
 from evopolctl.config import load_experiment
 from evopolctl.errors import BadInput
 from evopolctl.store.store import RolloutStore
-from evopolctl.errors import BadInput
 from evopolctl.tasks import Task, make_task
 from evopolctl.workers import Backend, PoolEvaluator
 
