@@ -12,16 +12,19 @@ from collections.abc import Iterator
 from contextlib import contextmanager
 from pathlib import Path
 
-from alembic import command
-from alembic.config import Config
-from alembic.runtime.migration import MigrationContext
-from alembic.script import ScriptDirectory
-from alembic.util import CommandError
-from sqlalchemy import Connection, Engine, create_engine, event, inspect
+from typing import TYPE_CHECKING
+
+from sqlalchemy import Connection, Engine, create_engine, event, inspect, text
 from sqlalchemy.engine import URL, make_url
 from sqlalchemy.exc import ArgumentError, NoSuchModuleError, SQLAlchemyError
 
 from evopolctl.errors import SchemaVersionError, StoreInputError
+
+if TYPE_CHECKING:
+    from alembic.config import Config
+
+# alembic is imported where it is used: opening a store at the current schema, what every
+# command does, needs only HEAD_REVISION and one SELECT (alembic's import alone takes 0.5 s).
 
 #: The default database, relative to the current directory.
 DEFAULT_DB = "runs/evopol.db"
@@ -37,6 +40,8 @@ WRITE = "evopolctl_write"
 #: 80 rollouts with 768 KB of traces. Each checkpoint costs two fsyncs; SQLite's default of
 #: 1000 pages paid them every 5 such rollouts, the larger part of record()'s mean time.
 WAL_CHECKPOINT_PAGES = 16384
+#: The newest migration's revision (tests/store check it is alembic's head).
+HEAD_REVISION = "0002"
 
 MIGRATIONS = Path(__file__).with_name("migrations")
 _URL_SCHEME = re.compile(r"^[A-Za-z][A-Za-z0-9+.\-]*://")
@@ -141,6 +146,8 @@ def _sqlite_begin(connection: Connection) -> None:
 
 def alembic_config(connection: Connection | None = None) -> Config:
     """alembic's configuration of the store's migrations (no alembic.ini involved)."""
+    from alembic.config import Config
+
     config = Config()
     config.set_main_option("script_location", str(MIGRATIONS))
     config.attributes["connection"] = connection
@@ -148,7 +155,9 @@ def alembic_config(connection: Connection | None = None) -> Config:
 
 
 def head_revision() -> str:
-    """The schema revision this evopolctl writes."""
+    """The schema revision this evopolctl writes, from the migration scripts."""
+    from alembic.script import ScriptDirectory
+
     head = ScriptDirectory.from_config(alembic_config()).get_current_head()
     assert head is not None, "the store has no migrations"
     return head
@@ -164,12 +173,13 @@ def _current_revision(connection: Connection) -> str | None:
                 f"but no {VERSION_TABLE} table"
             )
         return None
-    return MigrationContext.configure(
-        connection, opts={"version_table": VERSION_TABLE}
-    ).get_current_revision()
+    return connection.execute(text(f"SELECT version_num FROM {VERSION_TABLE}")).scalar_one_or_none()
 
 
 def _is_known(revision: str) -> bool:
+    from alembic.script import ScriptDirectory
+    from alembic.util import CommandError
+
     try:
         return ScriptDirectory.from_config(alembic_config()).get_revision(revision) is not None
     except CommandError:
@@ -212,7 +222,7 @@ def open_engine(db: str | None, *, create: bool) -> tuple[Engine, URL]:
         evopolctl's.
     """
     url = _url(db)
-    where, head = describe(url), head_revision()
+    where, head = describe(url), HEAD_REVISION
     with _connection(url, create=create, write=False) as connection:
         current = _current_revision(connection)
     if current is None:
@@ -251,6 +261,8 @@ def upgrade(db: str | None) -> tuple[str | None, str]:
         if current is not None and not _is_known(current):
             raise _newer_error(describe(url), current)
         if current != head:
+            from alembic import command
+
             command.upgrade(alembic_config(connection), "head")
     return current, head
 

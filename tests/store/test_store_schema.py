@@ -50,3 +50,9 @@ def test_migrations_ship_in_the_package():
     assert (migrations / "env.py").is_file() and (migrations / "script.py.mako").is_file()
     names = sorted(p.name for p in (migrations / "versions").iterdir() if p.name.endswith(".py"))
     assert names == ["0001_initial.py", "0002_best_index.py"] and head_revision() == "0002"
+
+
+def test_the_head_revision_constant_is_alembics_head():
+    from evopolctl.store.database import HEAD_REVISION, head_revision
+
+    assert HEAD_REVISION == head_revision()
