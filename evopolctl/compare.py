@@ -107,7 +107,7 @@ def baseline_learner(variant: str, experiment: Experiment, task: Task, seed: int
         first = float(np.mean(initial))  # the initial policy's constant (every task starts constant)
         return ConstantSweep(sweep_points, first, 3 if task.cyclic else 2, task.dims, task.cyclic)
     return CMAES(seed=seed, n_rollouts=lp.n_rollouts, initial=initial, n_knots=k, dims=task.dims,
-                 sigma0=math.sqrt(lp.variance), cyclic=task.cyclic)
+                 sigma0=lp.cma_sigma0 or math.sqrt(lp.variance), cyclic=task.cyclic)
 
 
 def drive(store: RolloutStore, run: RunInfo, learner: _Learner, task: Task,

@@ -31,6 +31,7 @@ class LearnerParams(_Strict):
     sigma: int = Field(3, ge=1, description="Number of best rollouts so far that are importance-sampled.")
     variance: float = Field(0.01, ge=0.0, description="Initial exploration variance per knot (normalised units).")
     decay: float = Field(0.965, gt=0.0, le=1.0, description="Variance multiplier per iteration.")
+    cma_sigma0: float | None = Field(None, gt=0.0, description="Initial step size of the CMA-ES baseline (`compare --variants cma`); unset: sqrt(variance), PoWER's exploration per knot.")
     batch_size: int = Field(1, ge=1, description="Rollouts per exploring iteration (the paper: 1). Decides what is learned; `--workers` only runs a batch side by side.")
     initial: float | None = Field(None, ge=0.0, le=1.0, description="Initial policy value at every knot; unset: the task's own start (function: 0.5, obstacles: the straight line).")
 
