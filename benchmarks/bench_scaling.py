@@ -36,22 +36,10 @@ from bench_learning import merge_results
 RUNS = Path(__file__).resolve().parents[1] / "runs"
 
 
-WALKING_SHORT = """
-[task.gait]
-wait_1 = 0.2
-initialization = 0.3
-wait_2 = 0.5
-wait_end = 0.3
-n_cycles = 1
-"""
-
-
 def short_walking(folder: Path) -> Path:
-    """runs/walking-sim.toml with a one-cycle gait and 5 iterations."""
-    text = (RUNS / "walking-sim.toml").read_text()
-    head = text[: text.index("[task.gait]")].replace("n_iter = 179", "n_iter = 5")
+    """runs/walking-short.toml with 5 iterations (6 rollouts)."""
     path = folder / "walking-short.toml"
-    path.write_text(head + WALKING_SHORT + "\n" + text[text.index("[task.sim]"):])
+    path.write_text((RUNS / "walking-short.toml").read_text().replace("n_iter = 7 ", "n_iter = 5 ", 1))
     return path
 
 

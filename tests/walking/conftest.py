@@ -9,26 +9,15 @@ from evopolctl.policy import SplinePolicy
 from evopolctl.tasks.walking import WalkingTask
 
 REPO = Path(__file__).resolve().parents[2]
-WALKING_SIM = REPO / "runs" / "walking-sim.toml"
 
 #: Table 1 walking phases, shortened waits, one measured cycle: a rollout of about 5 s simulated.
-SHORT_GAIT = """
-[task.gait]
-wait_1 = 0.2
-initialization = 0.3
-wait_2 = 0.5
-wait_end = 0.3
-n_cycles = 1
-"""
+WALKING_SHORT = REPO / "runs" / "walking-short.toml"
 
 
 def short_toml(tmp_path: Path, n_iter: int = 7) -> Path:
-    """runs/walking-sim.toml with a short gait and ``n_iter`` iterations (n_iter + 1 rollouts)."""
-    text = WALKING_SIM.read_text()
-    head = text[: text.index("[task.gait]")].replace("n_iter = 179", f"n_iter = {n_iter}")
-    tail = text[text.index("[task.sim]"):]
+    """runs/walking-short.toml with ``n_iter`` iterations (n_iter + 1 rollouts)."""
     path = tmp_path / "walking-short.toml"
-    path.write_text(head + SHORT_GAIT + "\n" + tail)
+    path.write_text(WALKING_SHORT.read_text().replace("n_iter = 7 ", f"n_iter = {n_iter} ", 1))
     return path
 
 
