@@ -20,6 +20,7 @@ from typing import Callable, Protocol
 
 import numpy as np
 
+from evopolctl.errors import BadInput
 from evopolctl.config import Experiment
 from evopolctl.learners.cmaes import CMAES
 from evopolctl.learners.power import Candidate
@@ -28,7 +29,7 @@ from evopolctl.policy import SplinePolicy
 from evopolctl.store.domain import RolloutStatus, RunInfo, RunStatus
 from evopolctl.store.store import RolloutStore
 from evopolctl.tasks import Task, make_task
-from evopolctl.workers import Backend, make_pool
+from evopolctl.workers import Backend, check_pool_args, make_pool
 
 #: Every variant; ``fixed`` and ``evolving`` are the paper's comparison and the default.
 VARIANTS = ("fixed", "evolving", "cma", "sweep")
@@ -168,16 +169,20 @@ def run_comparison(store: RolloutStore, experiment: Experiment, *, seeds: int, s
     if unknown:
         raise ValueError(f"unknown variants {unknown}; choose from {list(VARIANTS)}")
     group = group or f"{experiment.name or experiment.task.kind}-compare-{int(time.time() * 1000)}"
+    # Everything that can refuse the comparison does so before any run is created.
+    check_pool_args(workers, backend, address)
+    task = make_task(experiment)  # one task (one compiled model) for every run done here
     powered = variants_of(experiment)
-    planned = []
-    for variant in variants:
-        exp = powered.get(variant, experiment)
-        for seed in range(seed_base, seed_base + (1 if variant == "sweep" else seeds)):
-            run = start_run(store, exp, seed=seed, name=f"{group}-{variant}-s{seed}", source=source,
-                            group=group, variant=variant)
-            planned.append((variant, seed, run))
+    jobs = [(variant, seed) for variant in variants
+            for seed in range(seed_base, seed_base + (1 if variant == "sweep" else seeds))]
+    taken = {r.name for r in store.list_runs()} & {f"{group}-{v}-s{s}" for v, s in jobs}
+    if taken:
+        raise BadInput(f"group {group!r} already has the runs {sorted(taken)}: choose other seeds or variants")
+    planned = [(variant, seed, start_run(store, powered.get(variant, experiment), seed=seed,
+                                         name=f"{group}-{variant}-s{seed}", source=source,
+                                         group=group, variant=variant))
+               for variant, seed in jobs]
     if workers == 1 and backend is Backend.LOCAL:
-        task = make_task(experiment)  # one task (one compiled model) for every run
         for variant, seed, run in planned:
             callback = None if on_rollout is None else (lambda ev, v=variant, s=seed: on_rollout(v, s, ev))
             learn_variant(store, run, sweep_points=sweep_points, task=task, on_rollout=callback)
@@ -209,9 +214,15 @@ def group_runs(store: RolloutStore, group: str) -> dict[str, list[RunInfo]]:
     return {v: lst for v, lst in runs.items() if lst or v in DEFAULT_VARIANTS}
 
 
+def told_rollouts(store: RolloutStore, run: RunInfo) -> list:
+    """A run's rollouts the learner was told of, in order: aborted attempts left out, so row i
+    is the learner's rollout i whatever faults interrupted the run."""
+    return [r for r in store.rollouts(run.run_id) if r.status is not RolloutStatus.ABORTED]
+
+
 def reward_matrix(store: RolloutStore, runs: list[RunInfo]) -> np.ndarray:
-    """Rewards of every rollout of each run, shape (n_runs, n_rollouts) (NaN where missing)."""
-    rows = [[r.reward for r in store.rollouts(run.run_id)] for run in runs]
+    """Rewards of the told rollouts of each run, shape (n_runs, n_rollouts) (NaN where missing)."""
+    rows = [[r.reward for r in told_rollouts(store, run)] for run in runs]
     width = max((len(r) for r in rows), default=0)
     out = np.full((len(rows), width), np.nan)
     for i, row in enumerate(rows):
@@ -220,27 +231,33 @@ def reward_matrix(store: RolloutStore, runs: list[RunInfo]) -> np.ndarray:
 
 
 def summarize(store: RolloutStore, group: str) -> dict:
-    """Per variant: final reward mean and std, per-rollout mean and std curves, goal share."""
+    """Per variant: final reward mean and std, per-rollout mean and std curves, goal share.
+
+    Runs with no told rollout yet (planned, not started) are left out; a run's final reward
+    is that of its last told rollout.
+    """
     doc: dict = {"group": group, "variants": {}}
     for variant, runs in group_runs(store, group).items():
+        told = {run.run_id: told_rollouts(store, run) for run in runs}
+        runs = [run for run in runs if told[run.run_id]]
         if not runs:
             continue
         rewards = reward_matrix(store, runs)
-        finals = rewards[:, -1]
-        last = [store.rollouts(run.run_id, start=run.n_rollouts - 1)[0] for run in runs]
+        last = [told[run.run_id][-1] for run in runs]
+        finals = np.array([r.reward for r in last])
         entry = {
             "runs": [run.run_id for run in runs],
             "seeds": [run.seed for run in runs],
-            "final_mean": float(np.nanmean(finals)),
+            "final_mean": float(np.mean(finals)),
             # population std, as the reference code's std(x, 1)
-            "final_std": float(np.nanstd(finals)),
+            "final_std": float(np.std(finals)),
             "final_resolution": sorted({r.resolution for r in last}),
             "mean": np.nanmean(rewards, axis=0).tolist(),
             "std": np.nanstd(rewards, axis=0).tolist(),
         }
         if all("reached_goal" in r.metrics for r in last):
             entry["goal_share"] = float(np.mean([r.metrics["reached_goal"] for r in last]))
-        energies = [energy_summary(store.rollouts(run.run_id)) for run in runs]
+        energies = [energy_summary(told[run.run_id]) for run in runs]
         if all(e is not None for e in energies):
             entry.update(_energy_stats(energies))
         doc["variants"][variant] = entry

@@ -153,6 +153,16 @@ class Experiment(_Strict):
     schedule: ScheduleParams = ScheduleParams()
     task: TaskParams = Field(default_factory=FunctionTaskParams)
 
+    @model_validator(mode="after")
+    def _enough_knots(self) -> "Experiment":
+        # A cyclic (walking) policy needs 3 knots: first = last leaves one free value otherwise.
+        least = 3 if self.task.kind == "walking" else 2
+        start = self.schedule.knots_to if self.schedule.kind is ScheduleKind.FIXED else self.schedule.knots_from
+        if start < least:
+            raise ValueError(f"the {self.task.kind} task needs at least {least} knots; "
+                             f"schedule.knots_from is {self.schedule.knots_from}")
+        return self
+
     def config_hash(self) -> str:
         """SHA-256 of the canonical JSON of the validated experiment, the seed excluded."""
         doc = self.model_dump(mode="json", exclude={"seed", "name"})

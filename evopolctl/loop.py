@@ -14,7 +14,7 @@ import os
 import signal
 import time
 from dataclasses import dataclass
-from typing import Callable, Iterator
+from typing import Callable, Iterable, Iterator
 
 from evopolctl.config import Experiment, ScheduleKind, load_experiment
 from evopolctl.errors import EvopolError, ResumeRefused, RolloutAborted
@@ -76,7 +76,11 @@ def start_run(store: RolloutStore, experiment: Experiment, *, seed: int | None =
 
 
 def check_resumable(run: RunInfo) -> None:
-    """Refuse to resume a finished run, or one whose experiment file has changed since."""
+    """Refuse to resume a finished run, a baseline run (CMA-ES keeps its own random state, so
+    only PoWER runs resume exactly), or one whose experiment file has changed since."""
+    if run.config.get("variant") in ("cma", "sweep"):
+        raise ResumeRefused(f"run {run.run_id} ({run.name}) is a {run.config['variant']} baseline run: baselines "
+                            "do not resume; run the comparison's variant again")
     if run.status is RunStatus.FINISHED:
         raise ResumeRefused(f"run {run.run_id} ({run.name}) is finished: all {run.n_rollouts} rollouts are stored")
     source = run.config.get("source")
@@ -153,13 +157,15 @@ def evaluate(task: Task, policies: tuple[SplinePolicy, ...]) -> tuple[Outcome, f
     return outcome, time.perf_counter() - t0
 
 
-def evaluate_serially(task: Task, candidates: list[Candidate]) -> list[tuple[Outcome, float]]:
-    """Execute candidates one after another in this process; (outcome, seconds) each."""
-    return [evaluate(task, c.policies) for c in candidates]
+def evaluate_serially(task: Task, candidates: list[Candidate]) -> Iterator[tuple[Outcome, float]]:
+    """Execute candidates one after another in this process, each only when its result is
+    asked for; (outcome, seconds) each. Lazy, so that the loop stores every rollout before the
+    next one runs, and runs none after a fault."""
+    return (evaluate(task, c.policies) for c in candidates)
 
 
 #: Runs a batch of candidates (in any order, on any workers) and returns their results in order.
-Evaluator = Callable[[list[Candidate]], list[tuple[Outcome, float]]]
+Evaluator = Callable[[list[Candidate]], Iterable[tuple[Outcome, float]]]
 
 
 def learn(store: RolloutStore, run: RunInfo, *, experiment: Experiment | None = None, task: Task | None = None,

@@ -10,10 +10,9 @@ cluster; the optional extra ``ray``).
 
 from __future__ import annotations
 
-import os
 from concurrent.futures import Executor, ProcessPoolExecutor
 from enum import Enum
-from typing import Callable, Iterable
+from typing import Callable
 
 import numpy as np
 
@@ -48,8 +47,6 @@ class PoolEvaluator:
 
     def __init__(self, experiment: Experiment, workers: int, backend: Backend = Backend.LOCAL,
                  address: str | None = None):
-        if workers < 1:
-            raise BadInput(f"--workers must be at least 1, got {workers}")
         self.pool = make_pool(workers, backend, address, _init_worker, (experiment.model_dump(mode="json"),))
 
     def __call__(self, batch: list[Candidate]) -> list[tuple[Outcome, float]]:
@@ -69,20 +66,17 @@ class PoolEvaluator:
 def make_pool(workers: int, backend: Backend, address: str | None,
               initializer: Callable | None = None, initargs: tuple = ()) -> Executor:
     """A ``concurrent.futures.Executor`` with ``workers`` workers on the chosen backend."""
+    check_pool_args(workers, backend, address)
     if backend is Backend.LOCAL:
-        if address is not None:
-            raise BadInput("--address is only for --backend ray")
         return ProcessPoolExecutor(max_workers=workers, initializer=initializer, initargs=initargs)
     from evopolctl.ray_backend import RayPool
 
     return RayPool(workers, address, initializer, initargs)
 
 
-def default_workers() -> int:
-    return len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1)
-
-
-def run_all(pool: Executor, fn: Callable, jobs: Iterable[tuple]) -> list:
-    """``fn(*job)`` for every job on ``pool``; results in job order, the first error raised."""
-    futures = [pool.submit(fn, *job) for job in jobs]
-    return [f.result() for f in futures]
+def check_pool_args(workers: int, backend: Backend, address: str | None) -> None:
+    """Refuse worker options that do not go together (BadInput, naming the option)."""
+    if workers < 1:
+        raise BadInput(f"--workers must be at least 1, got {workers}")
+    if backend is Backend.LOCAL and address is not None:
+        raise BadInput("--address is only for --backend ray")

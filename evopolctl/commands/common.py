@@ -21,9 +21,26 @@ DbOpt = Annotated[
 
 
 def print_json(doc: Any) -> None:
-    """Write ``doc`` as one JSON document on stdout (numpy scalars and arrays allowed)."""
-    sys.stdout.write(json.dumps(doc, indent=2, default=_json_default) + "\n")
+    """Write ``doc`` as one JSON document on stdout (numpy scalars and arrays allowed; NaN and
+    infinities, which JSON has not, become null)."""
+    sys.stdout.write(json.dumps(_finite(doc), indent=2, default=_json_default, allow_nan=False) + "\n")
     sys.stdout.flush()
+
+
+def _finite(o: Any) -> Any:
+    import math
+
+    import numpy as np
+
+    if isinstance(o, np.ndarray):
+        return _finite(o.tolist())
+    if isinstance(o, (float, np.floating)):
+        return float(o) if math.isfinite(o) else None
+    if isinstance(o, dict):
+        return {k: _finite(v) for k, v in o.items()}
+    if isinstance(o, (list, tuple)):
+        return [_finite(v) for v in o]
+    return o
 
 
 def _json_default(o: Any) -> Any:

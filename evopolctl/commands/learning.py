@@ -17,7 +17,7 @@ from evopolctl.config import load_experiment
 from evopolctl.errors import BadInput
 from evopolctl.store.store import RolloutStore
 from evopolctl.tasks import Task, make_task
-from evopolctl.workers import Backend, PoolEvaluator
+from evopolctl.workers import Backend, PoolEvaluator, check_pool_args
 
 WorkersOpt = Annotated[int, typer.Option("--workers", min=1, help="Workers that run a batch's rollouts (learn, resume) or the runs (compare) side by side; results do not depend on it.")]
 BackendOpt = Annotated[Backend, typer.Option("--backend", help="Where workers run: local processes or a Ray cluster.")]
@@ -43,20 +43,23 @@ def _evaluator(run, workers: int, backend: Backend, address: str | None) -> Pool
     return PoolEvaluator(loop.experiment_of(run), workers, backend, address)
 
 
-def _task(run, robot: str | None, yes: bool, workers: int) -> Task | None:
-    """The run's task, on the robot behind ``robot`` when it is given (else: the file's executor)."""
+def _robot_task(experiment, robot: str | None, yes: bool, workers: int) -> Task | None:
+    """The experiment's task on the robot behind ``robot``, or None (the file's own executor).
+
+    Built before a run is created, so a bad address or a missing secret leaves no run.
+    """
     if robot is None:
         return None
     if workers != 1:
         raise BadInput("--robot drives one robot: it takes no --workers")
+    if experiment.task.kind != "walking":
+        raise BadInput(f"--robot runs the walking task only; this experiment's task is {experiment.task.kind!r}")
     from evopolctl.robot.adapter import RobotExecutor
     from evopolctl.robot.operator import operator_for
 
-    experiment = loop.experiment_of(run)
     params = experiment.task
-    sim = getattr(params, "sim", None)
-    confirm = getattr(params, "confirm", True)
-    return make_task(experiment, RobotExecutor(robot, sim_params=sim, operator=operator_for(yes or not confirm)))
+    return make_task(experiment, RobotExecutor(robot, sim_params=params.sim,
+                                                operator=operator_for(yes or not params.confirm)))
 
 
 def _drive(store: RolloutStore, run, max_rollouts: int | None, db: str | None, as_json: bool,
@@ -81,8 +84,10 @@ def _drive(store: RolloutStore, run, max_rollouts: int | None, db: str | None, a
     if as_json:
         print_json(run_doc(finished))
     else:
+        best = ("no ok rollout yet" if finished.best_reward is None
+                else f"best reward {finished.best_reward:.6g} at rollout {finished.best_rollout}")
         err.print(f"run {finished.run_id} ({finished.name}): {finished.status.value}, {finished.n_rollouts} rollouts, "
-                  f"best reward {finished.best_reward:.6g} at rollout {finished.best_rollout}, {finished.resolution} knots")
+                  f"{best}, {finished.resolution} knots")
         if finished.status.value != "finished":
             err.print(f"continue with: {resume_hint(finished.run_id, db)}")
 
@@ -102,15 +107,13 @@ def learn(
 ) -> None:
     """Start a learning run from an experiment file and execute its rollouts."""
     experiment = load_experiment(file)
-    if robot is not None and experiment.task.kind != "walking":
-        raise BadInput(f"--robot runs the walking task only; {file} has task {experiment.task.kind!r}")
-    if robot is not None and workers != 1:
-        raise BadInput("--robot drives one robot: it takes no --workers")
     if robot is None and getattr(experiment.task, "executor", None) == "robot":
         raise BadInput(f"{file}: task.executor = \"robot\": name the robot's bridge with --robot tcp://HOST:PORT")
+    check_pool_args(workers, backend, address)
+    task = _robot_task(experiment, robot, yes, workers)
     with RolloutStore(db) as store:
         run = loop.start_run(store, experiment, seed=seed, name=name, source=os.path.abspath(file))
-        _drive(store, run, rollouts, db, as_json, workers, backend, address, _task(run, robot, yes, workers))
+        _drive(store, run, rollouts, db, as_json, workers, backend, address, task)
 
 
 def resume(
@@ -128,7 +131,9 @@ def resume(
     with RolloutStore(db, create=False) as store:
         info = store.get_run(run)
         loop.check_resumable(info)
-        _drive(store, info, rollouts, db, as_json, workers, backend, address, _task(info, robot, yes, workers))
+        check_pool_args(workers, backend, address)
+        task = _robot_task(loop.experiment_of(info), robot, yes, workers)
+        _drive(store, info, rollouts, db, as_json, workers, backend, address, task)
 
 
 def compare(

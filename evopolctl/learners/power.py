@@ -32,8 +32,9 @@ from evopolctl.errors import EvopolError
 from evopolctl.policy import SplinePolicy, evolve, knot_positions
 
 
-#: Iterations of best-reward history kept in the state (bounds the plateau schedule's patience).
-HISTORY = 64
+#: Iterations of best-reward history kept in the state: the plateau schedule compares the
+#: best now with the best ``patience`` (at most 64) iterations ago.
+HISTORY = 65
 
 
 def exploration_noise(seed: int, index: int, shape: tuple[int, ...]) -> np.ndarray:
@@ -284,6 +285,8 @@ class PoWER:
     @classmethod
     def from_state(cls, state: dict) -> "PoWER":
         """Rebuild a learner from :meth:`state` output."""
+        if state.get("algorithm") != "power":
+            raise EvopolError(f"not a PoWER learner's state (algorithm {state.get('algorithm')!r})")
         mean = np.array(state["mean"], dtype=float)
         self = cls(seed=state["seed"], n_iter=state["n_iter"], sigma=state["sigma"], variance=0.0,
                    decay=state["decay"], initial=mean, n_knots=mean.shape[1], dims=mean.shape[0],

@@ -2,11 +2,19 @@
 
 from __future__ import annotations
 
+import math
+import sys
+
 import numpy as np
 
 from evopolctl.config import FunctionTaskParams
 from evopolctl.policy import SplinePolicy
 from evopolctl.tasks.base import Outcome
+
+
+def positive_reward(log_reward: float) -> float:
+    """exp(log_reward), kept above zero where it would underflow (PoWER needs rewards > 0)."""
+    return max(math.exp(log_reward), sys.float_info.min)
 
 
 def target(t: np.ndarray) -> np.ndarray:
@@ -38,4 +46,4 @@ class FunctionTask:
     def evaluate(self, policies: tuple[SplinePolicy, ...]) -> Outcome:
         (policy,) = policies
         sse = float(np.sum((policy(self.t) - self.goal) ** 2))
-        return Outcome(reward=float(np.exp(-self.params.k * sse)), metrics={"sse": sse})
+        return Outcome(reward=positive_reward(-self.params.k * sse), metrics={"sse": sse})

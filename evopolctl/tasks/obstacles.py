@@ -14,6 +14,7 @@ import numpy as np
 from evopolctl.config import ObstacleTaskParams
 from evopolctl.policy import SplinePolicy, knot_positions
 from evopolctl.tasks.base import Outcome
+from evopolctl.tasks.function import positive_reward
 
 
 def path_points(policies: tuple[SplinePolicy, SplinePolicy], start: np.ndarray, s: np.ndarray) -> np.ndarray:
@@ -70,7 +71,7 @@ class ObstacleTask:
         distance = float(np.linalg.norm(travelled[-1] - self.goal))
         collided = travelled.shape[0] < self.s.shape[0]
         return Outcome(
-            reward=float(np.exp(-self.params.k * distance)),
+            reward=positive_reward(-self.params.k * distance),
             metrics={"distance": distance, "collided": float(collided),
                      "reached_goal": float(distance <= self.params.goal_radius)},
         )

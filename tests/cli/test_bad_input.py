@@ -114,3 +114,21 @@ def test_a_robot_experiment_without_a_robot_is_bad_input_and_leaves_no_run(run_c
 def test_robot_for_a_task_other_than_walking_is_bad_input(run_cli, small_function, db):
     code, _, err = run_cli("learn", str(small_function), "--robot", "tcp://127.0.0.1:1", "--db", db)
     assert code == 2 and "walking task only" in err
+
+
+def test_a_cyclic_policy_with_too_few_knots_is_refused_before_any_run(run_cli, tmp_path, db):
+    code, _, err = run_cli("learn", str(write(tmp_path, "[schedule]\nknots_from = 2\n[task]\nkind = \"walking\"\n")),
+                           "--db", db)
+    assert code == 2 and "at least 3 knots" in err
+    assert not (tmp_path / "store.db").exists()
+
+
+def test_compare_refuses_a_group_that_already_has_its_runs_and_creates_none(run_cli, small_function, db):
+    args = ("compare", str(small_function), "--seeds", "1", "--variants", "fixed", "--group", "G", "--db", db)
+    assert run_cli(*args)[0] == 0
+    code, _, err = run_cli(*args)
+    assert code == 2 and "already has the runs" in err
+    assert len(RolloutStore(db).list_runs()) == 1
+    code, _, err = run_cli("compare", str(small_function), "--seeds", "1", "--workers", "2", "--address", "x",
+                           "--group", "H", "--db", db)
+    assert code == 2 and "--address" in err and len(RolloutStore(db).list_runs()) == 1

@@ -122,3 +122,17 @@ def test_checked_in_schema_is_current(run_cli):
 
     root = Path(__file__).resolve().parents[2]
     assert run_cli("schema", "--out", str(root / "schemas" / "experiment.schema.json"), "--check")[0] == 0
+
+
+def test_json_has_null_where_a_number_is_not_finite(run_cli, db):
+    from evopolctl.config import Experiment, LearnerParams
+    from evopolctl.loop import RunAborted, learn, start_run
+    from tests.learning.test_loop_aborts import FaultyOnce
+
+    exp = Experiment(learner=LearnerParams(n_iter=5))
+    with RolloutStore(db) as store:
+        with pytest.raises(RunAborted):
+            learn(store, start_run(store, exp, seed=0), experiment=exp, task=FaultyOnce(exp.task, fail_at=2))
+    code, out, _ = run_cli("rollouts", "list", "1", "--db", db, "--json")
+    rollouts = json.loads(out)  # strict JSON: no NaN
+    assert code == 0 and rollouts[1]["status"] == "aborted" and rollouts[1]["reward"] is None

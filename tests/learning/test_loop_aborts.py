@@ -62,3 +62,68 @@ def test_an_aborted_rollout_is_stored_not_told_and_the_resumed_run_asks_for_it_a
 def store_metrics(path):
     with RolloutStore(str(path), create=False) as store:
         return {r.index: r.metrics for r in store.rollouts(1)}
+
+
+class FaultyInBatch(FunctionTask):
+    """Experiment 1 with a fault on the n-th evaluation, counting what was executed."""
+
+    def __init__(self, params, fail_at: int):
+        super().__init__(params)
+        self.calls, self.fail_at = 0, fail_at
+
+    def evaluate(self, policies):
+        self.calls += 1
+        if self.calls == self.fail_at:
+            raise RolloutAborted("bridge_fault: e-stop")
+        return super().evaluate(policies)
+
+
+def test_no_rollout_of_a_batch_runs_after_a_fault_and_each_is_stored_before_the_next(tmp_path):
+    exp = Experiment(learner=LearnerParams(n_iter=6, batch_size=4))
+    task = FaultyInBatch(exp.task, fail_at=4)  # the third rollout of the first batch of 4
+    with RolloutStore(str(tmp_path / "b.db")) as store:
+        run = start_run(store, exp, seed=1)
+        with pytest.raises(RunAborted):
+            learn(store, run, experiment=exp, task=task)
+        assert task.calls == 4  # nothing ran after the fault
+        assert store.get_run(run.run_id).n_rollouts == 4  # rollouts 0-2 told and stored, 3 aborted
+
+
+def test_rewards_that_would_underflow_stay_positive(tmp_path):
+    exp = Experiment(learner=LearnerParams(n_iter=3), task={"kind": "function", "k": 1e6})
+    with RolloutStore(str(tmp_path / "u.db")) as store:
+        run = learn(store, start_run(store, exp, seed=0), experiment=exp)
+        assert run.status.value == "finished"
+        assert all(0.0 < r.reward for r in store.rollouts(run.run_id))
+
+
+def test_a_comparison_summary_counts_told_rollouts_only_and_skips_runs_not_started(tmp_path):
+    from evopolctl.compare import summarize
+    from evopolctl.config import ScheduleKind
+
+    exp = Experiment(learner=LearnerParams(n_iter=8))
+    fixed = exp.model_copy(update={"schedule": exp.schedule.model_copy(update={"kind": ScheduleKind.FIXED})})
+    with RolloutStore(str(tmp_path / "s.db")) as store:
+        clean = start_run(store, exp, seed=0, group="g", variant="evolving")
+        learn(store, clean, experiment=exp)
+        faulty = start_run(store, exp, seed=1, group="g", variant="evolving")
+        with pytest.raises(RunAborted):
+            learn(store, faulty, experiment=exp, task=FaultyOnce(exp.task, fail_at=3))
+        learn(store, store.get_run(faulty.run_id), experiment=exp)
+        start_run(store, fixed, seed=0, group="g", variant="fixed")  # planned, never started
+        doc = summarize(store, "g")
+        finals = [store.rollouts(r)[-1].reward for r in (clean.run_id, faulty.run_id)]
+    evolving = doc["variants"]["evolving"]
+    assert len(evolving["mean"]) == 9  # the aborted attempt is not a rollout of the curve
+    assert evolving["final_mean"] == pytest.approx(np.mean(finals))
+    assert "fixed" not in doc["variants"]
+
+
+def test_baseline_runs_refuse_to_resume(tmp_path):
+    from evopolctl.errors import ResumeRefused
+    from evopolctl.loop import check_resumable
+
+    with RolloutStore(str(tmp_path / "r.db")) as store:
+        run = start_run(store, EXP, seed=0, group="g", variant="cma")
+        with pytest.raises(ResumeRefused, match="baseline"):
+            check_resumable(store.get_run(run.run_id))

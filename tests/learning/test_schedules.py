@@ -62,3 +62,10 @@ def test_ladder_steps_when_the_best_reward_reaches_each_level_or_the_deadline():
     assert next_resolution(sp, Progress(40, 100, 6, 0, (0.1,))) == 10
     assert next_resolution(sp, Progress(80, 100, 10, 0, (0.5,))) == 20
     assert next_resolution(sp, Progress(100, 100, 6, 0, (0.9,))) == 6  # not before the final rollout
+
+
+def test_plateau_with_the_longest_patience_still_grows():
+    from evopolctl.learners.power import HISTORY
+
+    sp = ScheduleParams(kind=ScheduleKind.PLATEAU, knots_from=4, knots_to=30, patience=64, tolerance=0.01)
+    assert next_resolution(sp, Progress(80, 100, 4, 0, tuple([0.5] * HISTORY))) == 5
