@@ -13,14 +13,14 @@ from evopolctl.tasks.function import FunctionTask
 class FaultyOnce(FunctionTask):
     """Experiment 1, with a fault on the n-th evaluation (as a dropped robot link would)."""
 
-    def __init__(self, params, fail_at: int):
+    def __init__(self, params, fail_at: int, reason: str = "connection: dropped 5.0 s into the rollout"):
         super().__init__(params)
-        self.calls, self.fail_at = 0, fail_at
+        self.calls, self.fail_at, self.reason = 0, fail_at, reason
 
     def evaluate(self, policies):
         self.calls += 1
         if self.calls == self.fail_at:
-            raise RolloutAborted("connection: dropped 5.0 s into the rollout")
+            raise RolloutAborted(self.reason)
         return super().evaluate(policies)
 
 
@@ -64,23 +64,9 @@ def store_metrics(path):
         return {r.index: r.metrics for r in store.rollouts(1)}
 
 
-class FaultyInBatch(FunctionTask):
-    """Experiment 1 with a fault on the n-th evaluation, counting what was executed."""
-
-    def __init__(self, params, fail_at: int):
-        super().__init__(params)
-        self.calls, self.fail_at = 0, fail_at
-
-    def evaluate(self, policies):
-        self.calls += 1
-        if self.calls == self.fail_at:
-            raise RolloutAborted("bridge_fault: e-stop")
-        return super().evaluate(policies)
-
-
 def test_no_rollout_of_a_batch_runs_after_a_fault_and_each_is_stored_before_the_next(tmp_path):
     exp = Experiment(learner=LearnerParams(n_iter=6, batch_size=4))
-    task = FaultyInBatch(exp.task, fail_at=4)  # the third rollout of the first batch of 4
+    task = FaultyOnce(exp.task, fail_at=4, reason="bridge_fault: e-stop")  # the third rollout of the first batch of 4
     with RolloutStore(str(tmp_path / "b.db")) as store:
         run = start_run(store, exp, seed=1)
         with pytest.raises(RunAborted):
