@@ -19,6 +19,13 @@ from enum import Enum
 import numpy as np
 
 
+#: Version of the walking model (robot numbers, planner, controller) that walking runs store:
+#: a run learned on another version is not resumed (docs/coman-model.md, "Model versions").
+#: 1: uniform-box links, the waist a fixed 0.14 m above a point-mass CoM. 2 (issue 11): the
+#: URDF's inertials, the planner placing the model's whole-body CoM, friction compensation.
+MODEL_VERSION = 2
+
+
 class Side(str, Enum):
     LEFT = "l"
     RIGHT = "r"
@@ -101,21 +108,77 @@ def joint_limit_arrays() -> tuple[np.ndarray, np.ndarray]:
 
 
 @dataclass(frozen=True)
+class Inertial:
+    """A rigid link's mass properties in its own frame (the frame its joint turns).
+
+    Attributes
+    ----------
+    mass : float
+        kg.
+    com : tuple of 3 floats
+        Centre of mass in the link frame, m.
+    inertia : tuple of 6 floats
+        Inertia tensor about the CoM, kg m^2: ixx, iyy, izz, ixy, ixz, iyz (MJCF's fullinertia order).
+    """
+
+    mass: float
+    com: tuple[float, float, float]
+    inertia: tuple[float, float, float, float, float, float]
+
+    def scaled(self, mass: float) -> "Inertial":
+        """The same shape at another mass (uniform density: the CoM stays, the inertia scales)."""
+        f = mass / self.mass
+        return Inertial(mass, self.com, tuple(f * i for i in self.inertia))  # type: ignore[arg-type]
+
+    def mirrored(self) -> "Inertial":
+        """Mirrored through the x-z plane (right leg to left): y, ixy and iyz change sign."""
+        x, y, z = self.com
+        ixx, iyy, izz, ixy, ixz, iyz = self.inertia
+        return Inertial(self.mass, (x, -y, z), (ixx, iyy, izz, -ixy, ixz, -iyz))
+
+
+#: Link inertials of the RIGHT leg from the public URDF (../shared/coman-facts.md), keyed by
+#: the body each joint of :data:`LEG_JOINTS` enters, in chain order: hip_pitch enters
+#: ``hip_motor`` (URDF RHipMot), hip_roll ``thigh_upper`` (RThighUpLeg), hip_yaw ``thigh_lower``
+#: (RThighLowLeg), knee ``shank`` (RLowLeg), ankle_roll ``foot_motor`` (RFootmot), ankle_pitch
+#: ``foot`` (RFoot). Unscaled: :func:`leg_inertials` scales them to the paper's leg mass.
+URDF_LEG_INERTIALS: dict[str, Inertial] = {
+    "hip_motor": Inertial(0.8926, (-0.0003, -0.0236, -0.0003),
+                          (4.767e-04, 5.458e-04, 5.127e-04, -3.994e-06, -2.480e-06, -3.339e-06)),
+    "thigh_upper": Inertial(1.0246, (0.0013, -0.0169, -0.0589),
+                            (9.166e-04, 1.048e-03, 6.864e-04, -1.445e-06, -1.669e-05, 2.549e-05)),
+    "thigh_lower": Inertial(1.7001, (0.0010, 0.0007, -0.0757),
+                            (3.898e-03, 3.936e-03, 9.022e-04, 1.780e-06, 2.640e-05, 4.523e-05)),
+    "shank": Inertial(1.4098, (0.0025, -0.0053, -0.0860),
+                      (4.060e-03, 4.006e-03, 1.241e-03, 1.123e-05, 1.226e-05, 5.190e-04)),
+    "foot_motor": Inertial(0.7299, (0.0009, -0.0009, 0.0002),
+                           (3.203e-04, 3.658e-04, 3.607e-04, 7.635e-06, 2.543e-07, -3.689e-06)),
+    "foot": Inertial(0.6665, (0.0097, -0.0090, -0.0431),
+                     (1.294e-03, 1.585e-03, 1.333e-03, -9.239e-05, 2.008e-04, 2.760e-04)),
+}
+#: The URDF's Waist link (1.80 kg; the paper's waist is 4.41 kg: see :data:`MASSES`).
+URDF_WAIST_INERTIAL = Inertial(1.8009, (-0.0264, -0.0006, 0.0526),
+                               (5.103e-03, 6.242e-03, 2.452e-03, -5.717e-05, 1.692e-03, 1.723e-05))
+#: The URDF's torso above the waist (DWYTorso; the upper body is DWL 0.5459 + DWS 0.7540 +
+#: DWYTorso 6.3617 = 7.66 kg): the shape a payload on the waist takes (:func:`payload_inertial`).
+URDF_TORSO_INERTIAL = Inertial(6.3617, (-0.0359, 0.0, 0.1176), (3.409e-02, 3.012e-02, 2.530e-02, 0.0, 0.0, 0.0))
+#: The whole upper body of the full COMAN in the URDF, kg.
+URDF_UPPER_BODY_MASS = 0.5459 + 0.7540 + 6.3617
+
+
+@dataclass(frozen=True)
 class Masses:
     """Masses, kg. The paper's parts do not add up to its total (4.41 + 2 x 6.816 = 18.042 vs
-    17.772); we take the parts as true, so the lower body weighs 18.042 kg."""
+    17.772); we take the parts as true, so the lower body weighs 18.042 kg.
+
+    The paper's waist (4.41 kg) is 2.45 times the URDF's Waist link (1.80 kg): it must include
+    the waist drives and the electronics, whose placement no public source gives. We keep the
+    URDF's centre of mass (5.3 cm above the hip pitch axes, 2.6 cm behind them) and scale its
+    inertia with the mass (uniform density), so the extra mass sits where the link's does.
+    """
 
     leg: float = 6.816
     waist: float = 4.41
-    #: URDF link masses per leg, scaled so their sum is ``leg``.
-    urdf_leg_links: tuple[tuple[str, float], ...] = (
-        ("hip_motor", 0.8926),
-        ("thigh_upper", 1.0246),
-        ("thigh_lower", 1.7001),
-        ("shank", 1.4098),
-        ("foot_motor", 0.7299),
-        ("foot", 0.6665),
-    )
 
     @property
     def total(self) -> float:
@@ -123,6 +186,27 @@ class Masses:
 
 
 MASSES = Masses()
+
+
+def leg_inertials(side: Side) -> dict[str, Inertial]:
+    """One leg's link inertials, keyed as :data:`URDF_LEG_INERTIALS`, scaled by one factor
+    (1.061) so that they sum to the paper's :attr:`Masses.leg`; the left leg mirrored."""
+    scale = MASSES.leg / sum(i.mass for i in URDF_LEG_INERTIALS.values())
+    links = {k: i.scaled(i.mass * scale) for k, i in URDF_LEG_INERTIALS.items()}
+    return {k: i.mirrored() for k, i in links.items()} if side is Side.LEFT else links
+
+
+def waist_inertial() -> Inertial:
+    """The waist at the paper's 4.41 kg, shaped as the URDF's Waist link (see :class:`Masses`)."""
+    return URDF_WAIST_INERTIAL.scaled(MASSES.waist)
+
+
+def payload_inertial(mass: float, height: float) -> Inertial:
+    """A load carried rigidly on the waist (the upper body of the full robot, or a weight):
+    the URDF torso's shape at ``mass`` kg, its CoM ``height`` m above the waist origin (the
+    hip pitch axes' height) and 3.6 cm behind it, as the torso's."""
+    x, y, _ = URDF_TORSO_INERTIAL.com
+    return Inertial(mass, (x, y, height), URDF_TORSO_INERTIAL.scaled(mass).inertia)
 
 
 @dataclass(frozen=True)
@@ -168,6 +252,13 @@ COULOMB_FRICTION_LINK: dict[str, float] = {
     "hip_yaw": 2.0,
     "ankle_roll": 2.0,
 }
+
+
+
+def coulomb_friction() -> np.ndarray:
+    """:data:`COULOMB_FRICTION_LINK` per joint, shape (12,), Nm, in :data:`JOINT_NAMES` order."""
+    return np.array([COULOMB_FRICTION_LINK[name.split("_", 1)[1]] for name in JOINT_NAMES])
+
 
 #: Vertical resonance band of the standing robot, Hz (paper section 6.2).
 RESONANCE_BAND_HZ = (0.925, 1.04)

@@ -152,7 +152,7 @@ class WalkingTaskParams(_Strict):
     kind: Literal["walking"] = "walking"
     executor: Literal["mujoco", "robot"] = Field("mujoco", description="Who executes the rollouts: the MuJoCo model or the real COMAN (the hardware adapter).")
     k: float = Field(10.0, gt=0.0, description="Reward exp(-k * E / normalisation).")
-    normalisation: float = Field(16.39, gt=0.0, description="Energy that E is divided by in the reward, J per cycle (the nominal gait's energy, so E / normalisation = 1 at the baseline).")
+    normalisation: float = Field(21.21, gt=0.0, description="Energy that E is divided by in the reward, J per cycle (the nominal gait's energy, so E / normalisation = 1 at the baseline).")
     failure_reward: float = Field(1e-30, gt=0.0, lt=1e-6, description="Reward of a failed rollout (positive: PoWER needs it; far below any walking gait's).")
     deflection_limit_deg: float = Field(11.25, gt=0.0, description="A rollout whose spring deflection reaches this has failed, deg (COMAN's mechanical limit).")
     zmp_inside_min: float = Field(0.98, ge=0.0, le=1.0, description="A rollout whose measured ZMP is inside the support polygon for less than this share of the supported samples has failed.")

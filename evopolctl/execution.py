@@ -18,7 +18,7 @@ from typing import TYPE_CHECKING, Any, Mapping, Protocol
 
 import numpy as np
 
-from evopolctl.coman import JOINT_NAMES, SEA_JOINTS
+from evopolctl.coman import JOINT_NAMES, SEA_JOINTS, SEA_STIFFNESS, Side
 from evopolctl.energy import EnergyVariant, walking_energy
 
 if TYPE_CHECKING:
@@ -121,6 +121,18 @@ CHANNEL_NAMES: tuple[str, ...] = tuple(c.name for c in CHANNELS)
 _SEA_COLUMNS = np.array([JOINT_NAMES.index(j) for j in SEA_JOINTS])
 
 
+def quat_to_matrix(quat: np.ndarray) -> np.ndarray:
+    """Rotation matrices, shape (n, 3, 3), from (w, x, y, z) quaternions, shape (n, 4)."""
+    q = np.asarray(quat, dtype=float)
+    q = q / np.linalg.norm(q, axis=-1, keepdims=True)
+    w, x, y, z = q[..., 0], q[..., 1], q[..., 2], q[..., 3]
+    return np.stack([
+        np.stack([1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)], axis=-1),
+        np.stack([2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)], axis=-1),
+        np.stack([2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)], axis=-1),
+    ], axis=-2)
+
+
 def tilt(quat: np.ndarray) -> np.ndarray:
     """Angle between the body's z axis and the world's, rad, from (w, x, y, z) quaternions (..., 4)."""
     c = 1.0 - 2.0 * (quat[..., 1] ** 2 + quat[..., 2] ** 2)
@@ -193,9 +205,67 @@ def zmp_inside_fraction(pattern: GaitPattern, zmp: np.ndarray, n: int) -> float:
     return float(inside[:n][supported].mean()) if supported.any() else 0.0
 
 
+def spring_energy(deflection: np.ndarray, stiffness: float, mask: np.ndarray) -> float:
+    """Elastic energy put into the springs over the masked steps, J: the sum of the increases of
+    (1/2) k x^2 per spring (what the springs store and can give back; their decreases are the same
+    up to the energy held at the ends).
+
+    Parameters
+    ----------
+    deflection : ndarray, shape (k, S)
+        Spring deflections, rad, one row per control step.
+    stiffness : float
+        Nm/rad.
+    mask : ndarray of bool, shape (k,)
+        Steps to book (an increase counts at the step it ends).
+    """
+    stored = 0.5 * stiffness * np.asarray(deflection, dtype=float) ** 2
+    rise = np.maximum(np.diff(stored, axis=0), 0.0)
+    return float(rise[np.asarray(mask, dtype=bool)[1:]].sum())
+
+
+def support_points(link_angle: np.ndarray, base_pos: np.ndarray, quat: np.ndarray, contact: np.ndarray) -> np.ndarray:
+    """Mean sole point of the feet in (planned) contact, by leg odometry from the measured
+    waist pose and link angles, m, shape (n, 3); for the plan pass its waist and joints.
+
+    Parameters
+    ----------
+    link_angle : ndarray, shape (n, 12)
+    base_pos : ndarray, shape (n, 3)
+    quat : ndarray, shape (n, 4) or None
+        Waist orientation (w, x, y, z); None: upright.
+    contact : ndarray of bool, shape (n, 2)
+    """
+    from evopolctl.gait.ik import fk  # numpy only; kept out of the module's import for light readers
+
+    rot = None if quat is None else quat_to_matrix(quat)
+    soles = np.stack([fk(link_angle[:, 6 * i:6 * i + 6], side, base_pos, rot).sole
+                      for i, side in enumerate((Side.LEFT, Side.RIGHT))], axis=1)
+    w = np.asarray(contact, dtype=float)
+    return (soles * w[..., None]).sum(axis=1) / np.maximum(w.sum(axis=1), 1.0)[:, None]
+
+
+def com_offsets(com: np.ndarray, com_planned: np.ndarray, support: np.ndarray, support_planned: np.ndarray,
+                mask: np.ndarray) -> dict[str, float]:
+    """How far the measured CoM is from the plan over the masked samples, horizontally, mm.
+
+    ``world_*``: in the world frame. ``support_*``: relative to the feet on the ground, i.e.
+    after taking off how far the feet themselves are from their planned footholds (open-loop
+    walking drifts: a foot that slips half a millimetre at lift-off moves every later step).
+    Each as the mean and the RMS of the offset's length.
+    """
+    m = np.asarray(mask, dtype=bool)
+    if not m.any():
+        return {}
+    world = np.linalg.norm((com - com_planned)[m, :2], axis=1)
+    rel = np.linalg.norm(((com - support) - (com_planned - support_planned))[m, :2], axis=1)
+    return {"world_mean": 1e3 * float(world.mean()), "world_rms": 1e3 * float(np.sqrt((world**2).mean())),
+            "support_mean": 1e3 * float(rel.mean()), "support_rms": 1e3 * float(np.sqrt((rel**2).mean()))}
+
+
 def measure(pattern: GaitPattern, channels: Mapping[str, np.ndarray], *, step: float, energy_variant: EnergyVariant,
             deflection_planned: np.ndarray, reason: str | None, wall_s: float,
-            execution: Mapping[str, Any]) -> Outcome:
+            execution: Mapping[str, Any], spring_stiffness: float = SEA_STIFFNESS) -> Outcome:
     """The outcome of an executed pattern from its measured channels: traces, energy, metrics.
 
     Parameters
@@ -218,6 +288,8 @@ def measure(pattern: GaitPattern, channels: Mapping[str, np.ndarray], *, step: f
         Wall time of the rollout, s.
     execution : mapping
         The executor's own figures (stored as ``metrics["execution"]``).
+    spring_stiffness : float
+        Of the SEA springs, Nm/rad (for the elastic energy).
     """
     ratio = round(pattern.dt / step)
     k = channels["current"].shape[0]
@@ -255,6 +327,10 @@ def measure(pattern: GaitPattern, channels: Mapping[str, np.ndarray], *, step: f
     }
     complete = reason is None
     peak = np.rad2deg(np.abs(deflection).max(axis=0))
+    full_deflection = channels["link_angle"][:, _SEA_COLUMNS] - channels["motor_angle"][:, _SEA_COLUMNS]
+    window = traces["measured"]
+    support = support_points(link, traces["waist_pos"], quat, traces["contact"])
+    support_planned = support_points(pattern.joints[:n], pattern.waist[:n], None, traces["contact"])
     metrics: dict[str, Any] = {
         "fell": not complete,
         "reason": reason,
@@ -263,6 +339,10 @@ def measure(pattern: GaitPattern, channels: Mapping[str, np.ndarray], *, step: f
         "energy_by_joint": energy.by_joint if complete else None,
         "energy_variants": {v.value: e for v, e in energy.variants.items()} if complete else None,
         "n_cycles": n_cycles,
+        "spring_energy_per_cycle": spring_energy(full_deflection, spring_stiffness, measured_full) / max(n_cycles, 1)
+        if complete else None,
+        "com_offset_mm": com_offsets(traces["com"], traces["com_planned"], support, support_planned, window)
+        if complete else None,
         "max_deflection_deg": float(peak.max()),
         "max_deflection_by_joint_deg": dict(zip(SEA_JOINTS, peak.tolist())),
         "zmp_inside_fraction": zmp_inside_fraction(pattern, traces["zmp_measured"], n),

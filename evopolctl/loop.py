@@ -26,6 +26,7 @@ from typing import Callable, Iterable, Iterator, Protocol
 
 import numpy as np
 
+from evopolctl.coman import MODEL_VERSION
 from evopolctl.config import Experiment, ScheduleKind, load_experiment
 from evopolctl.errors import EvopolError, ResumeRefused, RolloutAborted, StoreError
 from evopolctl.learners.power import Candidate, EliteEntry, PoWER
@@ -153,6 +154,8 @@ def run_config(experiment: Experiment, *, source: str | None, group: str | None 
     """What the store keeps as a run's config: the validated experiment and where it came from
     (and, for a task of other code, ``task``: which entry and package version built it)."""
     doc = {"experiment": experiment.model_dump(mode="json"), "source": source, "group": group, "variant": variant}
+    if experiment.task.kind == "walking":
+        doc["model"] = MODEL_VERSION
     if sweep_points is not None:
         doc["sweep_points"] = sweep_points
     if source_of(task) is not None:
@@ -161,8 +164,13 @@ def run_config(experiment: Experiment, *, source: str | None, group: str | None 
 
 
 def experiment_of(run: RunInfo) -> Experiment:
-    """The experiment a run was started with, as stored."""
-    return Experiment.model_validate(run.config["experiment"])
+    """The experiment a run was started with, as stored (for a walking run of model 1, without
+    the gait's ``waist_above_com``, which model 2 replaced by the model's own CoM)."""
+    doc = run.config["experiment"]
+    if doc.get("task", {}).get("kind") == "walking" and run.config.get("model", 1) == 1:
+        gait = {k: v for k, v in doc["task"].get("gait", {}).items() if k != "waist_above_com"}
+        doc = {**doc, "task": {**doc["task"], "gait": gait}}
+    return Experiment.model_validate(doc)
 
 
 def start_run(store: RolloutStore, experiment: Experiment, *, seed: int | None = None, name: str | None = None,
@@ -177,10 +185,17 @@ def start_run(store: RolloutStore, experiment: Experiment, *, seed: int | None =
 
 
 def check_resumable(run: RunInfo) -> None:
-    """Refuse to resume a finished run, or one whose experiment file has changed since (for a
-    comparison's run: the file as that run's variant reads it)."""
+    """Refuse to resume a finished run, a walking run of another version of the COMAN model, or
+    one whose experiment file has changed since (for a comparison's run: the file as that run's
+    variant reads it)."""
     if run.status is RunStatus.FINISHED:
         raise ResumeRefused(f"run {run.run_id} ({run.name}) is finished: all {run.n_rollouts} rollouts are stored")
+    model = run.config.get("model", 1)
+    if run.config["experiment"].get("task", {}).get("kind") == "walking" and model != MODEL_VERSION:
+        raise ResumeRefused(
+            f"run {run.run_id} ({run.name}) was learned on version {model} of the COMAN model; this evopolctl "
+            f"simulates version {MODEL_VERSION} (docs/coman-model.md, 'Model versions'), so its rollouts would not "
+            "continue the same robot; start a new run with `evopolctl learn`")
     source = run.config.get("source")
     if source and os.path.exists(source):
         current = variant_experiment(load_experiment(source), run.config.get("variant")).config_hash()

@@ -52,7 +52,7 @@ def run(
     gait_params, sim_params = load_gait_params(file), load_sim_params(file)
     checked_sampling(gait_params, sim_params, str(file))
     values = parse_knots(knots)
-    pattern = plan_gait(gait_params, None if values is None else policy_from_knots(values))
+    pattern = plan_gait(gait_params, None if values is None else policy_from_knots(values), sim_params.body())
     outcome = MujocoExecutor(sim_params).run(pattern)
     with out_path.open("wb") as fh:  # a file object: numpy must not append its own suffix
         np.savez_compressed(fh, **outcome.traces)
@@ -81,7 +81,8 @@ def resonance(
         axis = Direction(direction)
     except ValueError:
         raise BadInput(f"--direction {direction!r}: choose vertical, fore-aft or lateral") from None
-    result = shake(plan_gait(load_gait_params(file)), load_sim_params(file), direction=axis, force=force)
+    sim = load_sim_params(file)
+    result = shake(plan_gait(load_gait_params(file), body=sim.body()), sim, direction=axis, force=force)
     _print(
         {
             "direction": axis.value,
@@ -105,7 +106,8 @@ def modes(file: FileArg, json_out: JsonOpt = False) -> None:
     from evopolctl.sim.modes import standing_modes
     from evopolctl.sim.params import load_sim_params
 
-    found = standing_modes(plan_gait(load_gait_params(file)), load_sim_params(file))
+    sim = load_sim_params(file)
+    found = standing_modes(plan_gait(load_gait_params(file), body=sim.body()), sim)
     if json_out:
         print_json({"paper_band_hz": list(RESONANCE_BAND_HZ), "modes": [m.as_dict() for m in found]})
         return

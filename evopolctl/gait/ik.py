@@ -37,6 +37,17 @@ def _rot(axis: int, angle: np.ndarray) -> np.ndarray:
     return r
 
 
+def _turn(r: np.ndarray, axis: int, angle: np.ndarray) -> np.ndarray:
+    """``r @ _rot(axis, angle)`` by columns, shape (n, 3, 3): two columns mix, one stays."""
+    c, s = np.cos(angle)[:, None], np.sin(angle)[:, None]
+    i, j = [(1, 2), (2, 0), (0, 1)][axis]
+    out = np.empty_like(r)
+    out[:, :, axis] = r[:, :, axis]
+    out[:, :, i] = r[:, :, i] * c + r[:, :, j] * s
+    out[:, :, j] = r[:, :, j] * c - r[:, :, i] * s
+    return out
+
+
 def _apply(r: np.ndarray, v) -> np.ndarray:
     """Rotate vectors: (n, 3, 3) times (3,) or (n, 3) -> (n, 3)."""
     return np.einsum("nij,nj->ni", r, np.broadcast_to(v, r.shape[:-1]))
@@ -56,14 +67,20 @@ class LegChain(NamedTuple):
     foot_rot: np.ndarray
 
 
-def fk(
+#: The leg's links in chain order, each entered through the joint of LEG_JOINTS at the same place.
+LEG_LINKS: tuple[str, ...] = ("hip_motor", "thigh_upper", "thigh_lower", "shank", "foot_motor", "foot")
+
+
+def link_frames(
     q: np.ndarray,
     side: Side,
     waist_pos: np.ndarray | None = None,
     waist_rot: np.ndarray | None = None,
     geometry: LegGeometry = GEOMETRY,
-) -> LegChain:
-    """Forward kinematics of one leg, joint by joint along the chain.
+) -> tuple[np.ndarray, np.ndarray]:
+    """Frames of one leg's links (:data:`LEG_LINKS`), joint by joint along the chain.
+
+    A link's frame sits on its joint's axis and turns with the joint (as MJCF bodies do).
 
     Parameters
     ----------
@@ -75,25 +92,43 @@ def fk(
         Waist origin, m [default: the origin].
     waist_rot : array, shape (n, 3, 3), optional
         Waist orientation [default: upright, no yaw].
+
+    Returns
+    -------
+    pos : array, shape (n, 6, 3)
+        Link frame origins, world frame, m.
+    rot : array, shape (n, 6, 3, 3)
+        Link frame orientations.
     """
     q = np.atleast_2d(np.asarray(q, dtype=float))
     n = q.shape[0]
     g, s = geometry, side.sign
+    # (offset from the previous link's frame, axis) per link
+    chain = (((0.0, s * g.hip_pitch_y, 0.0), 1), ((0.0, s * g.hip_roll_y, 0.0), 0),
+             ((0.0, 0.0, -g.roll_to_yaw_z), 2), ((0.0, 0.0, -g.yaw_to_knee_z), 1),
+             ((0.0, 0.0, -g.shank), 0), ((0.0, 0.0, 0.0), 1))
+    pos, rot = np.empty((n, 6, 3)), np.empty((n, 6, 3, 3))
     p = np.zeros((n, 3)) if waist_pos is None else np.asarray(waist_pos, dtype=float)
     r = _frames(n, waist_rot)
-    p = p + _apply(r, [0.0, s * g.hip_pitch_y, 0.0])
-    r = r @ _rot(1, q[:, 0])  # hip pitch
-    p = p + _apply(r, [0.0, s * g.hip_roll_y, 0.0])
-    r = r @ _rot(0, q[:, 1])  # hip roll
-    hip = p
-    p = p + _apply(r, [0.0, 0.0, -g.roll_to_yaw_z])
-    r = r @ _rot(2, q[:, 2])  # hip yaw
-    knee = p + _apply(r, [0.0, 0.0, -g.yaw_to_knee_z])
-    r = r @ _rot(1, q[:, 3])  # knee
-    ankle = knee + _apply(r, [0.0, 0.0, -g.shank])
-    r = r @ _rot(0, q[:, 4]) @ _rot(1, q[:, 5])  # ankle roll, then ankle pitch
-    sole = ankle + _apply(r, [0.0, 0.0, -g.ankle_to_sole])
-    return LegChain(hip=hip, knee=knee, ankle=ankle, sole=sole, foot_rot=r)
+    for i, (offset, axis) in enumerate(chain):
+        p = p + _apply(r, offset)
+        r = _turn(r, axis, q[:, i])
+        pos[:, i], rot[:, i] = p, r
+    return pos, rot
+
+
+def fk(
+    q: np.ndarray,
+    side: Side,
+    waist_pos: np.ndarray | None = None,
+    waist_rot: np.ndarray | None = None,
+    geometry: LegGeometry = GEOMETRY,
+) -> LegChain:
+    """Forward kinematics of one leg: the points the IK works with. Parameters as
+    :func:`link_frames`."""
+    pos, rot = link_frames(q, side, waist_pos, waist_rot, geometry)
+    sole = pos[:, 5] + _apply(rot[:, 5], [0.0, 0.0, -geometry.ankle_to_sole])
+    return LegChain(hip=pos[:, 1], knee=pos[:, 3], ankle=pos[:, 4], sole=sole, foot_rot=rot[:, 5])
 
 
 def _where(i: int, t: np.ndarray | None, side: Side) -> str:

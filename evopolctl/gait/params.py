@@ -53,10 +53,9 @@ class GaitParams(BaseModel):
 
     # Vertical CoM (heights of the CoM above the ground).
     height_min: float = Field(0.27, gt=0.0, description="CoM height for policy value 0, m.")
-    height_max: float = Field(0.34, gt=0.0, description="CoM height for policy value 1, m.")
+    height_max: float = Field(0.325, gt=0.0, description="CoM height for policy value 1, m (the model reaches 0.326 m standing with knee_min 0.1 rad).")
     nominal_height: float = Field(0.305, gt=0.0, description="Standing height and constant-policy baseline, m.")
     initial_height: float | None = Field(None, gt=0.0, description="CoM height during wait 1 [default: height_max], m.")
-    waist_above_com: float = Field(0.14, ge=0.0, le=0.40, description="Waist origin above the CoM (constant offset), m.")
 
     # Sampling and inverse kinematics.
     dt: float = Field(0.001, ge=1e-4, le=0.01, description="Sample step of the pattern (and of the IK), s; with the MuJoCo executor a whole multiple of sim.timestep. "

@@ -7,10 +7,10 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.spatial import ConvexHull
 
-from evopolctl.coman import GEOMETRY, GRAVITY, JOINT_NAMES, Side
+from evopolctl.coman import GEOMETRY, GRAVITY, JOINT_NAMES
 from evopolctl.gait.com_height import com_height, nominal_policy
 from evopolctl.gait.footsteps import foot_trajectories, plan_footsteps, zmp_reference
-from evopolctl.gait.ik import ik
+from evopolctl.gait.body import LOWER_BODY, MassModel, waist_for_com
 from evopolctl.gait.params import GaitParams
 from evopolctl.gait.phases import build_timeline
 from evopolctl.gait.zmp import solve_com
@@ -26,7 +26,7 @@ class GaitPattern:
     t : (n,) s.  dt : float, s.
     com : (n, 3) CoM position; com_acc : (n, 3) its acceleration, m/s^2.
     zmp_ref : (n, 2) ZMP reference on the ground.
-    waist : (n, 3) waist origin (upright, no yaw), ``com + (0, 0, waist_above_com)``.
+    waist : (n, 3) waist origin (upright, no yaw) that puts the robot's whole-body CoM on ``com``.
     foot_left, foot_right : (n, 3) sole point directly below each ankle (z = 0 on the ground).
     contact : (n, 2) bool, (left, right) on the ground.
     foot_size : (2,) sole length and width.
@@ -132,7 +132,7 @@ class GaitPattern:
         }
 
 
-def plan_gait(params: GaitParams, policy: SplinePolicy | None = None) -> GaitPattern:
+def plan_gait(params: GaitParams, policy: SplinePolicy | None = None, body: MassModel = LOWER_BODY) -> GaitPattern:
     """Plan a whole gait: phases, footsteps, ZMP reference, CoM, feet and joint references.
 
     Parameters
@@ -141,6 +141,9 @@ def plan_gait(params: GaitParams, policy: SplinePolicy | None = None) -> GaitPat
     policy : SplinePolicy, optional
         Cyclic CoM-height policy over one walk cycle, values in [0, 1] [default: the constant
         nominal height].
+    body : MassModel
+        The robot's mass distribution: the waist is placed so that its whole-body CoM follows
+        the plan [default: COMAN's lower body].
 
     Raises
     ------
@@ -161,12 +164,7 @@ def plan_gait(params: GaitParams, policy: SplinePolicy | None = None) -> GaitPat
     xy = solve_com(zmp, z, zdd, dt, zmp[0], zmp[-1])
     xy_acc = (xy - zmp) * ((zdd + GRAVITY) / z)[:, None]  # eq. 6 solved for p''
     com = np.column_stack([xy, z])
-    waist = com + np.array([0.0, 0.0, params.waist_above_com])
-
-    joints = np.hstack([
-        ik(waist, foot, side, knee_min=params.knee_min, t=t)
-        for side, foot in ((Side.LEFT, foot_left), (Side.RIGHT, foot_right))
-    ])
+    waist, joints = waist_for_com(body, com, foot_left, foot_right, knee_min=params.knee_min, t=t)
     k = timeline.segment_of(t)
     cycle = timeline.cycle[k]
     return GaitPattern(

@@ -265,7 +265,7 @@ def resonance_band(params: WalkingTaskParams, heights: tuple[float, float]) -> t
     for h in heights:
         h = float(np.clip(h, params.gait.height_min, params.gait.height_max))
         gait = params.gait.model_copy(update={"nominal_height": h})
-        freqs.append(resonance(plan_gait(gait), params.sim).frequency_hz)
+        freqs.append(resonance(plan_gait(gait, body=params.sim.body()), params.sim).frequency_hz)
     return min(freqs), max(freqs)
 
 

@@ -23,7 +23,7 @@ import mujoco
 import numpy as np
 from mujoco import rollout
 
-from evopolctl.coman import DRIVE, Side
+from evopolctl.coman import DRIVE, Side, coulomb_friction
 from evopolctl.errors import BadInput
 from evopolctl.execution import Outcome, measure, tilt
 from evopolctl.sim import motor
@@ -67,11 +67,17 @@ def _on_sim_grid(pattern: GaitPattern, timestep: float) -> _Plan:
     )
 
 
+#: Motor speed over which the friction compensation reaches its full value, rad/s (joint side).
+FRICTION_COMPENSATION_SPEED = 0.02
+
+
 def drive_controls(cm: ComanModel, ref: DriveReference, params: SimParams) -> np.ndarray:
     """The dcmotors' inputs per step, shape (n, nu): rotor angle, rotor speed, rotor torque.
 
     Without ``spring_feedforward`` the motor side aims at the link reference; without
-    ``torque_feedforward`` the torque input is zero (position PD alone).
+    ``torque_feedforward`` the torque input is zero (position PD alone). ``friction_compensation``
+    adds the modelled Coulomb friction in the direction of the planned motor speed (a tanh over
+    :data:`FRICTION_COMPENSATION_SPEED`, so the torque does not jump where the motion reverses).
     """
     n_gear = DRIVE.gear_ratio
     if params.spring_feedforward:
@@ -81,8 +87,10 @@ def drive_controls(cm: ComanModel, ref: DriveReference, params: SimParams) -> np
     ctrl = np.zeros((angle.shape[0], cm.model.nu))
     ctrl[:, cm.ctrl_pos] = n_gear * angle
     ctrl[:, cm.ctrl_vel] = n_gear * speed
-    if params.torque_feedforward:
-        ctrl[:, cm.ctrl_ff] = ref.motor_torque / n_gear
+    torque = ref.motor_torque if params.torque_feedforward else np.zeros_like(angle)
+    if params.friction_compensation:
+        torque = torque + coulomb_friction() * np.tanh(ref.motor_speed / FRICTION_COMPENSATION_SPEED)
+    ctrl[:, cm.ctrl_ff] = torque / n_gear
     return ctrl
 
 
@@ -244,4 +252,5 @@ class MujocoExecutor:
         deflection = ff.reference(0, qpos.shape[0]).deflection  # of the simulated steps
         return measure(pattern, channels(cm, qpos, sensors), step=cm.timestep, energy_variant=p.energy_variant,
                        deflection_planned=deflection[::plan.ratio], reason=reason,
-                       wall_s=time.perf_counter() - wall0, execution={"timestep_s": cm.timestep})
+                       wall_s=time.perf_counter() - wall0, execution={"timestep_s": cm.timestep},
+                       spring_stiffness=cm.spring_stiffness)

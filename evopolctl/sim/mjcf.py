@@ -6,7 +6,11 @@ each number and its source.
 
 Structure (MuJoCo Menagerie habits: default classes, radians, named everything):
 
-- ``waist`` on a free joint ``root``. The waist's 3 DoF are held rigid (one body, 4.41 kg).
+- ``waist`` on a free joint ``root``. The waist's 3 DoF are held rigid (one body, 4.41 kg); a
+  payload (``payload`` body, :attr:`Mechanics.payload_mass`) can ride on it.
+- Every link's mass, centre of mass and inertia tensor are the public URDF's
+  (:func:`~evopolctl.coman.leg_inertials`, :func:`~evopolctl.coman.waist_inertial`); the boxes
+  are visuals only.
 - Per leg ``{l,r}``: bodies ``hip_motor -> thigh_upper -> thigh_lower -> shank -> foot_motor
   -> foot``, each entered through one joint of :data:`~evopolctl.coman.LEG_JOINTS`.
 - Rigid joints are one hinge named as in :data:`~evopolctl.coman.JOINT_NAMES`. A series
@@ -27,12 +31,15 @@ from evopolctl.coman import (
     DRIVE,
     GEOMETRY,
     JOINT_NAMES,
-    MASSES,
+    Inertial,
     SEA_DEFLECTION_LIMIT,
     SEA_JOINTS,
     SEA_STIFFNESS,
     Side,
     joint_limits,
+    leg_inertials,
+    payload_inertial,
+    waist_inertial,
 )
 
 #: Name of the free joint of the waist.
@@ -76,18 +83,15 @@ def foot_body(side: Side) -> str:
 
 @dataclass(frozen=True)
 class LinkShape:
-    """A link approximated as a uniform solid box: size (x, y, z) and centre in the body frame, m.
-
-    The URDF's inertia tensors were not at hand; these boxes follow the link lengths of
-    :data:`~evopolctl.coman.GEOMETRY` and COMAN's outline (docs/coman-model.md).
-    """
+    """A link's visual box: size (x, y, z) and centre in the body frame, m (the link lengths
+    of :data:`~evopolctl.coman.GEOMETRY` and COMAN's outline; no mass: see :func:`_inertial`)."""
 
     size: tuple[float, float, float]
     centre: tuple[float, float, float]  # y is for the left leg; mirrored for the right
 
 
 G = GEOMETRY
-#: Per-leg link shapes, keyed as :attr:`~evopolctl.coman.Masses.urdf_leg_links`.
+#: Per-leg link shapes, keyed as :data:`~evopolctl.coman.URDF_LEG_INERTIALS`.
 LEG_SHAPES: dict[str, LinkShape] = {
     "hip_motor": LinkShape((0.08, 0.05, 0.08), (0.0, G.hip_roll_y / 2, 0.0)),
     "thigh_upper": LinkShape((0.07, 0.07, G.roll_to_yaw_z), (0.0, 0.0, -G.roll_to_yaw_z / 2)),
@@ -117,12 +121,18 @@ class Mechanics:
         (MuJoCo's ``frictionloss`` on the motor-side hinge); False: none.
     joint_damping : float
         Viscous friction on every joint, link side, Nm s/rad (MuJoCo's joint ``damping``).
+    payload_mass : float
+        A load fixed on the waist, kg (:func:`~evopolctl.coman.payload_inertial`; 0: none).
+    payload_height : float
+        Height of the payload's CoM above the waist origin, m.
     """
 
     spring_stiffness: float = SEA_STIFFNESS
     spring_damping: float = 0.0
     joint_friction: bool = True
     joint_damping: float = 0.0
+    payload_mass: float = 0.0
+    payload_height: float = 0.0
 
 
 @dataclass(frozen=True)
@@ -133,28 +143,13 @@ class DriveGains:
     kd: float  # Nm s/rad
 
 
-def leg_link_masses() -> dict[str, float]:
-    """URDF link masses of one leg scaled so that they sum to the paper's 6.816 kg."""
-    raw = dict(MASSES.urdf_leg_links)
-    scale = MASSES.leg / sum(raw.values())
-    return {k: v * scale for k, v in raw.items()}
-
-
 def _f(*xs: float) -> str:
     return " ".join(f"{x:.12g}" for x in xs)
 
 
-def _box_inertia(mass: float, size: tuple[float, float, float]) -> tuple[float, float, float]:
-    a, b, c = size
-    return (mass * (b * b + c * c) / 12, mass * (a * a + c * c) / 12, mass * (a * a + b * b) / 12)
-
-
-def _inertial(mass: float, shape: LinkShape, sign: float) -> str:
-    x, y, z = shape.centre
-    return (
-        f'<inertial pos="{_f(x, sign * y, z)}" mass="{mass:.12g}" '
-        f'diaginertia="{_f(*_box_inertia(mass, shape.size))}"/>'
-    )
+def _inertial(inertial: Inertial) -> str:
+    return (f'<inertial pos="{_f(*inertial.com)}" mass="{inertial.mass:.12g}" '
+            f'fullinertia="{_f(*inertial.inertia)}"/>')
 
 
 def _visual(shape: LinkShape, sign: float) -> str:
@@ -183,7 +178,7 @@ def _joints(name: str, mech: Mechanics) -> list[str]:
 
 def _leg(side: Side, mech: Mechanics) -> list[str]:
     s = side.sign
-    masses = leg_link_masses()
+    inertials = leg_inertials(side)
     p = side.value
     # (body, joint, body position in its parent's frame)
     chain = [
@@ -198,7 +193,7 @@ def _leg(side: Side, mech: Mechanics) -> list[str]:
     for depth, (body, joint, pos) in enumerate(chain):
         pad = "  " * depth
         lines.append(f'{pad}<body name="{p}_{body}" pos="{_f(*pos)}">')
-        lines.append(f"{pad}  {_inertial(masses[body], LEG_SHAPES[body], s)}")
+        lines.append(f"{pad}  {_inertial(inertials[body])}")
         lines += [f"{pad}  {j}" for j in _joints(f"{p}_{joint}", mech)]
         lines.append(f"{pad}  {_visual(LEG_SHAPES[body], s)}")
     pad = "  " * (len(chain) - 1)
@@ -239,7 +234,9 @@ def coman_mjcf(timestep: float, gains: DriveGains, mech: Mechanics = Mechanics()
     k = DRIVE.torque_constant
     kp_rotor = gains.kp / n**2  # rotor-space gains: joint torque = N * kp_rotor * N * error
     kd_rotor = gains.kd / n**2
-    waist = MASSES.waist
+    payload = (f'<body name="payload"><!-- kg, CoM m above the waist origin -->\n        '
+               f'{_inertial(payload_inertial(mech.payload_mass, mech.payload_height))}\n      </body>'
+               if mech.payload_mass > 0 else "")
     legs = [line for side in (Side.LEFT, Side.RIGHT) for line in _leg(side, mech)]
     actuators = [
         f'<dcmotor name="{name}" class="drive" joint="{motor_joint(name)}"/>' for name in JOINT_NAMES
@@ -295,10 +292,11 @@ def coman_mjcf(timestep: float, gains: DriveGains, mech: Mechanics = Mechanics()
     <geom name="{FLOOR_GEOM}" type="plane" size="0 0 0.05" contype="0" conaffinity="1" condim="3" rgba="0.8 0.8 0.8 1"/>
     <body name="waist" childclass="coman" pos="0 0 {G.thigh + G.shank + G.ankle_to_sole:.12g}">
       <freejoint name="{ROOT_JOINT}"/>
-      {_inertial(waist, WAIST_SHAPE, 1.0)}  <!-- waist 3 DoF held rigid -->
+      {_inertial(waist_inertial())}  <!-- waist 3 DoF held rigid; the paper's 4.41 kg in the URDF Waist's shape -->
       {_visual(WAIST_SHAPE, 1.0)}
       <site name="imu" pos="0 0 0"/>
       <site name="{SHAKER_SITE}" pos="0 0 0"/>
+      {payload}
 {_indent(legs, 6)}
     </body>
   </worldbody>

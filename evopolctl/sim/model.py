@@ -188,4 +188,5 @@ def load_model(params: SimParams | None = None) -> ComanModel:
 def mechanics(params: SimParams) -> mjcf.Mechanics:
     """The joints' springs and friction that ``params`` sets."""
     return mjcf.Mechanics(spring_stiffness=params.spring_stiffness, spring_damping=params.spring_damping,
-                          joint_friction=params.joint_friction, joint_damping=params.joint_damping)
+                          joint_friction=params.joint_friction, joint_damping=params.joint_damping,
+                          payload_mass=params.payload_mass, payload_height=params.payload_height)

@@ -8,6 +8,7 @@ from pydantic import BaseModel, Field
 
 from evopolctl.energy import EnergyVariant
 from evopolctl.errors import ConfigError
+from evopolctl.gait.body import MassModel, mass_model
 from evopolctl.gait.params import GaitParams, check_rollout_memory
 from evopolctl.tables import PARAMS_CONFIG, find_table, read_toml, validate
 
@@ -28,6 +29,9 @@ class SimParams(BaseModel):
     spring_damping: float = Field(0.0, ge=0, description="Viscous damping of each SEA spring, Nm s/rad.")
     joint_friction: bool = Field(True, description="Coulomb friction on every joint, link side (the measured mid values: hip pitch 2.2, knee 2.4, ankle pitch 2.0, other joints 2.0 to 2.2 Nm); false: none.")
     joint_damping: float = Field(0.0, ge=0, le=100.0, description="Viscous friction on every joint, link side, Nm s/rad (not measured on COMAN: 0 by default).")
+    payload_mass: float = Field(0.0, ge=0, le=20.0, description="A load fixed on the waist, kg, shaped as the URDF's torso (the full COMAN's upper body weighs 7.66 kg); the gait plans the CoM with it. 0: none.")
+    payload_height: float = Field(0.2, ge=0, le=0.6, description="Height of the payload's CoM above the waist origin (the hip pitch axes), m.")
+    friction_compensation: bool = Field(True, description="The controller adds the modelled Coulomb friction (the joint_friction values) to each drive's torque feed-forward, in the direction of the planned motor speed (smoothed over 0.02 rad/s).")
     spring_feedforward: bool = Field(True, description="Motor reference = link reference + tau / k on SEA joints.")
     torque_feedforward: bool = Field(True, description="Feed the inverse-dynamics joint torque to the drives.")
     fall_height_drop: float = Field(
@@ -40,6 +44,11 @@ class SimParams(BaseModel):
     energy_variant: EnergyVariant = Field(
         EnergyVariant.NO_REGENERATION, strict=False, description="Energy total the reward uses."
     )
+
+
+    def body(self) -> MassModel:
+        """The mass distribution these settings give the robot (what the gait plans the CoM of)."""
+        return mass_model(self.payload_mass, self.payload_height)
 
 
 def steps_per_sample(dt: float, timestep: float) -> int:

@@ -129,7 +129,7 @@ class WalkingTask:
 
     def plan(self, policy: SplinePolicy) -> GaitPattern:
         """The gait of ``policy``; raises :class:`~evopolctl.errors.GaitError` if it cannot be planned."""
-        return plan_gait(self.params.gait, policy)
+        return plan_gait(self.params.gait, policy, self.params.sim.body())
 
     def _failure(self, reason: str, **extra) -> Outcome:
         return Outcome(reward=self.params.failure_reward, status=RolloutStatus.FAILED, reason=reason,

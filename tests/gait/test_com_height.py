@@ -29,8 +29,9 @@ def test_without_a_policy_the_height_is_the_constant_nominal_one(short_params):
     g = plan_gait(short_params)
     after_init = g.t >= short_params.wait_1 + short_params.initialization
     assert np.all(g.com[after_init, 2] == short_params.nominal_height)
-    assert short_params.nominal_value == pytest.approx(0.5)
-    assert nominal_policy(short_params)(0.3) == pytest.approx(0.5)
+    value = (short_params.nominal_height - short_params.height_min) / (short_params.height_max - short_params.height_min)
+    assert short_params.nominal_value == pytest.approx(value)
+    assert nominal_policy(short_params)(0.3) == pytest.approx(value)
 
 
 def test_the_policy_repeats_every_cycle_with_continuous_position_and_velocity(short_params, wavy_policy):
@@ -72,8 +73,8 @@ def test_the_whole_height_range_is_reachable_with_the_knee_never_straight(value)
     params = GaitParams(initial_height=None)
     g = plan_gait(params, SplinePolicy.constant(value, 3, cyclic=True))
     knees = g.joints[:, [3, 9]]
-    assert knees.min() > 0.3  # 17 degrees of flexion at the top of the range
-    assert knees.max() < 1.45  # about 83 degrees at the bottom
+    assert knees.min() > params.knee_min  # 15 degrees of flexion at the top of the range
+    assert knees.max() < 1.7  # about 91 degrees at the bottom
     assert g.zmp_inside(g.zmp_ref).all()
 
 

@@ -4,6 +4,8 @@ import time
 from pathlib import Path
 
 import numpy as np
+
+from evopolctl.gait.body import LOWER_BODY, whole_body_com
 import pytest
 
 from evopolctl.coman import JOINT_NAMES, Side
@@ -27,7 +29,9 @@ def test_fields_and_shapes(short_params):
         assert getattr(g, name).shape == shape, name
     assert g.contact.dtype == bool and g.measured.dtype == bool
     assert g.joint_names == JOINT_NAMES
-    np.testing.assert_allclose(g.waist - g.com, np.tile([0.0, 0.0, short_params.waist_above_com], (n, 1)))
+    # the waist puts the robot's whole-body CoM (not a point a fixed offset below it) on the plan
+    np.testing.assert_allclose(whole_body_com(LOWER_BODY, g.waist, g.joints[:, :6], g.joints[:, 6:]), g.com,
+                               rtol=0, atol=1e-6)
     np.testing.assert_allclose(g.foot_size, [0.20, 0.10])
 
 

@@ -3,8 +3,10 @@ execution path or the store changes no result.
 
     python -m tests.reference.reference      # rewrites reference.json and feedforward.npz
 
-The reference files were made from the branch head before any speed work (f76a3ad). Run it
-again only for a change that is meant to change results, and say so in the commit.
+The reference files were made from the branch head before any speed work (f76a3ad), and made
+again, on purpose, when the model changed (issue 11: URDF inertials, the planner placing the
+model's whole-body CoM, friction compensation, the new height range). Run it again only for a
+change that is meant to change results, and say so in the commit.
 """
 
 from __future__ import annotations

@@ -19,15 +19,16 @@ SHORT = dict(wait_1=0.2, initialization=0.3, wait_2=0.5, wait_end=0.3, n_cycles=
 
 @pytest.fixture(scope="module")
 def deflecting_pattern():
-    """Long steps, deep and bouncing CoM: inverse dynamics predicts 11.96 deg on the right ankle spring."""
-    return plan_gait(GaitParams(**SHORT, step_length=0.13, height_min=0.265), policy_from_knots([0, 1, 0, 1, 0, 1, 0]))
+    """Long steps, deep and bouncing CoM: inverse dynamics predicts 12.61 deg on the right knee spring."""
+    return plan_gait(GaitParams(**SHORT, step_length=0.09, height_min=0.265),
+                     policy_from_knots([0.15, 0.85, 0.15, 0.85, 0.15, 0.85, 0.15]))
 
 
 def test_the_nominal_gait_passes_every_check(short_pattern):
     report = check_pattern(short_pattern)
     assert report.ok and report.reason is None
     assert report.figures["zmp_outside_samples"] == 0
-    assert max(report.figures["max_predicted_deflection_deg"].values()) < 5.0
+    assert max(report.figures["max_predicted_deflection_deg"].values()) < np.rad2deg(SEA_DEFLECTION_LIMIT) / 2
 
 
 def test_the_cart_table_zmp_of_the_com_motion_is_the_generators_reference(short_pattern):
@@ -51,7 +52,7 @@ def _shifted(pattern, field: str, rows: slice, cols, delta: float):
     (SafetyCheck.JOINTS, lambda p: _shifted(p, "joints", slice(2000, 2400), 3, 2.0), "l_knee"),
     # a 0.02 rad step in one sample is 20 rad/s
     (SafetyCheck.VELOCITY, lambda p: _shifted(p, "joints", slice(2500, None), 6, 0.02), "r_hip_pitch"),
-    (SafetyCheck.COM_HEIGHT, lambda p: _shifted(p, "com", slice(None), 2, 0.02), "outside [0.26, 0.35] m"),
+    (SafetyCheck.COM_HEIGHT, lambda p: _shifted(p, "com", slice(None), 2, 0.03), "outside [0.26, 0.35] m"),
 ])
 def test_each_check_rejects_its_violation_with_the_sample_named(short_pattern, check, make, words):
     report = check_pattern(make(short_pattern))
@@ -64,7 +65,7 @@ def test_each_check_rejects_its_violation_with_the_sample_named(short_pattern, c
 def test_a_predicted_spring_deflection_past_11_25_deg_is_rejected(deflecting_pattern):
     report = check_pattern(deflecting_pattern)
     assert [v.check for v in report.violations] == [SafetyCheck.DEFLECTION]
-    assert "r_ankle_pitch spring predicted up to 11.96 deg" in report.reason and "over the limit 11.25 deg from t = " in report.reason
+    assert "r_knee spring predicted up to 12.61 deg" in report.reason and "over the limit 11.25 deg from t = " in report.reason
 
 
 def test_a_rejected_pattern_never_reaches_the_bridge(bridge, deflecting_pattern, short_pattern):
@@ -72,7 +73,7 @@ def test_a_rejected_pattern_never_reaches_the_bridge(bridge, deflecting_pattern,
     ex = robot_executor(server)
     out = ex.run(deflecting_pattern)
     assert out.status is RolloutStatus.FAILED and out.traces == {}
-    assert out.reason.startswith("unsafe: deflection: r_ankle_pitch spring predicted up to 11.96 deg")
+    assert out.reason.startswith("unsafe: deflection: r_knee spring predicted up to 12.61 deg")
     assert out.metrics["rejected"] is True and out.metrics["rejected_by"] == "safety"
     assert out.metrics["execution"]["safety"]["violations"][0]["check"] == "deflection"
     # the emulator's log: not even a connection was made

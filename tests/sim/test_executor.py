@@ -4,7 +4,7 @@ import mujoco
 import numpy as np
 import pytest
 
-from evopolctl.coman import DRIVE, SEA_STIFFNESS
+from evopolctl.coman import DRIVE, SEA_JOINTS, SEA_STIFFNESS
 from evopolctl.energy import EnergyVariant
 from evopolctl.sim import motor
 from evopolctl.execution import RolloutStatus
@@ -84,10 +84,11 @@ def test_static_spring_deflection_under_a_known_load_is_tau_over_k(short_pattern
     assert np.abs(d.qvel).max() < 1e-3  # at rest
     dofs = coman.spring_dof[coman.sea]
     load = d.qfrc_bias[dofs] - d.qfrc_constraint[dofs]  # Nm the spring must hold
-    assert np.abs(load).min() > 1.0
-    np.testing.assert_allclose(coman.deflections(d.qpos), -load / SEA_STIFFNESS, rtol=1e-3)
+    knees = [SEA_JOINTS.index(n) for n in SEA_JOINTS if n.endswith("knee")]
+    assert np.abs(load[knees]).min() > 1.0  # the ankles carry little: the CoM stands over them
+    np.testing.assert_allclose(coman.deflections(d.qpos), -load / SEA_STIFFNESS, rtol=1e-3, atol=1e-7)
     # and the feed-forward predicted that load (its split of the weight between the feet is ours)
-    np.testing.assert_allclose(ref.link_torque[1, coman.sea], load, rtol=0.05)
+    np.testing.assert_allclose(ref.link_torque[1, coman.sea], load, rtol=0.05, atol=0.05)
 
 
 def test_position_pd_alone_falls_and_the_rollout_ends_failed_with_the_reason(short_pattern):

@@ -4,9 +4,13 @@ import mujoco
 import numpy as np
 import pytest
 
-from evopolctl.coman import DRIVE, GEOMETRY, JOINT_NAMES, MASSES, SEA_DEFLECTION_LIMIT, SEA_JOINTS, SEA_STIFFNESS, Side
+from evopolctl.coman import (DRIVE, GEOMETRY, JOINT_NAMES, MASSES, SEA_DEFLECTION_LIMIT, SEA_JOINTS, SEA_STIFFNESS,
+                             URDF_LEG_INERTIALS, URDF_WAIST_INERTIAL, Side)
+from evopolctl.gait.body import whole_body_com
 from evopolctl.gait.ik import fk
 from evopolctl.sim import mjcf
+from evopolctl.sim.model import load_model
+from evopolctl.sim.params import SimParams
 
 
 def _body_mass(m, prefix: str) -> float:
@@ -22,12 +26,45 @@ def test_masses_match_the_paper_each_leg_6_816_kg_waist_4_41_kg(coman):
     assert m.body_subtreemass[m.body("waist").id] == pytest.approx(MASSES.total, abs=1e-6)
 
 
-def test_leg_link_masses_are_the_urdf_ones_scaled():
-    scaled = mjcf.leg_link_masses()
-    raw = dict(MASSES.urdf_leg_links)
-    ratios = {k: scaled[k] / raw[k] for k in raw}
-    assert np.ptp(list(ratios.values())) < 1e-12
-    assert sum(scaled.values()) == pytest.approx(MASSES.leg)
+def test_every_link_has_the_urdf_mass_centre_and_inertia_tensor_scaled_to_the_paper_mass(coman):
+    m = coman.model
+    raw = URDF_LEG_INERTIALS
+    scale = MASSES.leg / sum(i.mass for i in raw.values())
+    assert scale == pytest.approx(6.816 / 6.4235)
+    for side in Side:
+        for link, urdf in raw.items():
+            body = m.body(f"{side.value}_{link}")
+            mirror = np.array([1.0, side.sign * -1.0, 1.0])  # the table is the right leg's
+            assert body.mass[0] == pytest.approx(urdf.mass * scale, rel=1e-9)
+            np.testing.assert_allclose(body.ipos, np.array(urdf.com) * mirror, atol=1e-12)
+            ixx, iyy, izz, ixy, ixz, iyz = urdf.inertia
+            s = side.sign * -1.0
+            tensor = scale * np.array([[ixx, s * ixy, ixz], [s * ixy, iyy, s * iyz], [ixz, s * iyz, izz]])
+            rot = np.zeros(9)
+            mujoco.mju_quat2Mat(rot, body.iquat)
+            rot = rot.reshape(3, 3)
+            np.testing.assert_allclose(rot @ np.diag(body.inertia) @ rot.T, tensor, atol=1e-9)
+    waist = m.body("waist")
+    np.testing.assert_allclose(waist.ipos, URDF_WAIST_INERTIAL.com, atol=1e-12)
+
+
+def test_the_gait_generators_whole_body_com_is_the_models_at_any_configuration():
+    """The mass model the gait plans with and the MJCF are the same numbers: at random joint
+    angles (and with a payload) numpy's CoM equals MuJoCo's subtree CoM."""
+    rng = np.random.default_rng(3)
+    for payload in (0.0, 5.0):
+        params = SimParams(payload_mass=payload, payload_height=0.25)
+        cm = load_model(params)
+        d = mujoco.MjData(cm.model)
+        for _ in range(5):
+            links = rng.uniform(-0.4, 0.4, size=(1, 12))
+            waist = rng.uniform(-0.1, 0.1, size=(1, 3)) + [0, 0, 0.45]
+            d.qpos[:] = cm.qpos_from(waist, links, rng.uniform(-0.1, 0.1, size=(1, 4)))[0]
+            mujoco.mj_forward(cm.model, d)
+            expected = d.subtree_com[cm.model.body("waist").id]
+            got = whole_body_com(params.body(), waist, links[:, :6], links[:, 6:])[0]
+            np.testing.assert_allclose(got, expected, atol=1e-12)
+        assert params.body().total_mass == pytest.approx(cm.model.body_subtreemass[1])
 
 
 def test_joint_and_actuator_names_follow_coman_joint_order(coman):

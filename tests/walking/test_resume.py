@@ -1,5 +1,6 @@
 """Kill a short walking run (SIGKILL mid-run, or stop it with --rollouts) and resume it: same rollouts."""
 
+import json
 import os
 import signal
 import subprocess
@@ -71,3 +72,30 @@ def test_a_run_killed_mid_rollout_resumes_to_the_same_rollouts(experiment_file, 
     assert 3 <= n < 8
     cli("resume", "1", "--db", db)
     assert stored(db) == uninterrupted
+
+
+def test_a_walking_run_of_the_first_model_is_not_resumed_but_still_reads(experiment_file, tmp_path):
+    """A run learned before the model changed (no ``model`` in its config, the gait's
+    ``waist_above_com`` in its experiment) would continue on another robot: resume refuses it,
+    naming the versions; its report and listings still read it."""
+    import sqlalchemy as sa
+
+    from evopolctl.coman import MODEL_VERSION
+    from evopolctl.loop import experiment_of
+
+    db = str(tmp_path / "store.db")
+    cli("learn", str(experiment_file), "--db", db, "--rollouts", "2")
+    engine = sa.create_engine(f"sqlite:///{db}")
+    with engine.begin() as conn:
+        config = json.loads(conn.execute(sa.text("SELECT config FROM runs WHERE id = 1")).scalar_one())
+        assert config.pop("model") == MODEL_VERSION
+        config["experiment"]["task"]["gait"]["waist_above_com"] = 0.14
+        conn.execute(sa.text("UPDATE runs SET config = :c WHERE id = 1"), {"c": json.dumps(config)})
+    engine.dispose()
+    proc = subprocess.run([sys.executable, "-m", "evopolctl.cli", "resume", "1", "--db", db],
+                          capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 2
+    assert f"version 1 of the COMAN model; this evopolctl simulates version {MODEL_VERSION}" in proc.stderr
+    with RolloutStore(db, create=False) as store:
+        assert experiment_of(store.get_run(1)).task.gait.nominal_height == 0.305
+    cli("runs", "show", "1", "--db", db)
