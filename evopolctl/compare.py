@@ -13,14 +13,17 @@ comparison can be summarised, reported and extended from the store alone. Varian
 
 from __future__ import annotations
 
+import itertools
 import time
-from typing import Callable
+import tomllib
+from typing import Any, Callable
 
 import numpy as np
 
 from evopolctl.config import Experiment
 from evopolctl.errors import BadInput
-from evopolctl.loop import BASELINES, SWEEP_POINTS, RolloutEvent, learn, start_run, variant_experiment
+from evopolctl.loop import (BASELINES, SWEEP_POINTS, RolloutEvent, learn, start_run, variant_experiment,
+                            with_overrides)
 from evopolctl.store.domain import RolloutStatus, RunInfo, RunStatus
 from evopolctl.store.store import RolloutStore
 from evopolctl.tasks import Task, make_task
@@ -37,12 +40,59 @@ def run_name(group: str, variant: str, seed: int) -> str:
     return f"{group}-{variant}-s{seed}"
 
 
+#: A setting swept by a study, and its values: ``("task.sim.spring_stiffness", [156.0, 1000.0])``.
+SweepParam = tuple[str, list[Any]]
+
+
+def parse_sweep_param(text: str, experiment: Experiment) -> SweepParam:
+    """``PATH=V1,V2,...`` as given to ``compare --sweep-param``: the dotted path into the
+    experiment (``sim.`` and ``gait.`` stand for the task's tables) and its values, each read as
+    a TOML value (numbers, true/false, quoted strings; a bare word is a string).
+
+    Raises
+    ------
+    BadInput
+        No ``=``, no values, or a path that names no setting of the experiment.
+    """
+    path, sep, raw = text.partition("=")
+    path = path.strip()
+    if not sep or not path or not raw.strip():
+        raise BadInput(f"--sweep-param {text!r}: expected PATH=V1,V2,... (e.g. sim.spring_stiffness=156,1000,5000)")
+    doc = experiment.model_dump(mode="json")
+    if path.split(".")[0] not in doc and isinstance(doc.get("task"), dict) and path.split(".")[0] in doc["task"]:
+        path = f"task.{path}"
+    values = [_toml_value(v.strip()) for v in raw.split(",") if v.strip()]
+    if len(set(map(repr, values))) != len(values):
+        raise BadInput(f"--sweep-param {text!r}: a value is repeated")
+    with_overrides(experiment, {path: values[0]})  # the path and a first value must be valid
+    return path, values
+
+
+def _toml_value(text: str) -> Any:
+    try:
+        return tomllib.loads(f"v = {text}")["v"]
+    except tomllib.TOMLDecodeError:
+        return text
+
+
+def study_points(params: list[SweepParam]) -> list[dict[str, Any]]:
+    """Every combination of the swept values, in order (the last parameter varies fastest)."""
+    return [dict(zip([p for p, _ in params], combo)) for combo in itertools.product(*[v for _, v in params])]
+
+
+def point_group(study: str, overrides: dict[str, Any]) -> str:
+    """The comparison group of one point of a study: ``STUDY:spring_stiffness=156``."""
+    return f"{study}:" + ",".join(f"{path.rsplit('.', 1)[-1]}={value}" for path, value in overrides.items())
+
+
 def plan_runs(store: RolloutStore, experiment: Experiment, *, group: str, variants: tuple[str, ...], seeds: int,
               seed_base: int, source: str | None, sweep_points: int,
-              task: Task | None = None) -> list[tuple[str, int, RunInfo]]:
+              task: Task | None = None, overrides: dict[str, Any] | None = None,
+              study: str | None = None) -> list[tuple[str, int, RunInfo]]:
     """The comparison's runs, (variant, seed, run) in order: those the group has already, the
     others created ``pending``. Checked before any is created: a run of the group learned from
-    another experiment, or from other code of its task than ``task``'s, is bad input."""
+    another experiment, or from other code of its task than ``task``'s, is bad input.
+    ``experiment`` has the point's ``overrides`` of ``study`` applied already."""
     jobs = [(variant, seed) for variant in variants
             for seed in range(seed_base, seed_base + (1 if variant == "sweep" else seeds))]
     existing = {run.name: run for run in store.list_runs() if run.config.get("group") == group}
@@ -56,7 +106,8 @@ def plan_runs(store: RolloutStore, experiment: Experiment, *, group: str, varian
                          remedy="choose another --group")
     return [(variant, seed, existing.get(run_name(group, variant, seed)) or start_run(
         store, variant_experiment(experiment, variant), seed=seed, name=run_name(group, variant, seed), source=source,
-        group=group, variant=variant, sweep_points=sweep_points if variant == "sweep" else None, task=task))
+        group=group, variant=variant, sweep_points=sweep_points if variant == "sweep" else None, task=task,
+        overrides=overrides, study=study))
         for variant, seed in jobs]
 
 
@@ -65,8 +116,13 @@ def run_comparison(store: RolloutStore, experiment: Experiment, *, seeds: int, s
                    on_rollout: Callable[[str, int, RolloutEvent], None] | None = None,
                    workers: int = 1, backend: Backend = Backend.LOCAL, address: str | None = None,
                    variants: tuple[str, ...] = DEFAULT_VARIANTS, sweep_points: int = SWEEP_POINTS,
-                   task: Task | None = None) -> dict:
+                   task: Task | None = None, sweep_params: list[SweepParam] | None = None) -> dict:
     """Learn every variant for seeds ``seed_base .. seed_base + seeds - 1``; return :func:`summarize`.
+
+    With ``sweep_params`` it is a study: one comparison per combination of the swept values
+    (:func:`study_points`), each on the experiment with those values, in the group
+    :func:`point_group` of ``group`` (the study's name); it returns
+    :func:`evopolctl.study.summarize_study`.
 
     All runs are created first (``pending``), so their ids do not depend on the worker count;
     each is then learned through :func:`evopolctl.loop.learn`, the one learning loop. With one
@@ -89,18 +145,32 @@ def run_comparison(store: RolloutStore, experiment: Experiment, *, seeds: int, s
     group = group or f"{experiment.name or experiment.task.kind}-compare-{int(time.time() * 1000)}"
     # Everything that can refuse the comparison does so before any run is created.
     check_pool_args(workers, backend, address)
-    task = task or make_task(experiment)  # one task (one compiled model) for every run done here
-    planned = plan_runs(store, experiment, group=group, variants=variants, seeds=seeds, seed_base=seed_base,
-                        source=source, sweep_points=sweep_points, task=task)
-    todo = [(variant, seed, run) for variant, seed, run in planned if run.status is not RunStatus.FINISHED]
+    points = study_points(sweep_params) if sweep_params else [{}]
+    # every point's experiment and task first: a bad value refuses the study before any run exists
+    setups = []
+    for overrides in points:
+        point = with_overrides(experiment, overrides)
+        setups.append((overrides, point, task if not overrides and task else make_task(point)))
+    planned = []
+    for overrides, point, point_task in setups:
+        for variant, seed, run in plan_runs(
+                store, point, group=point_group(group, overrides) if overrides else group, variants=variants,
+                seeds=seeds, seed_base=seed_base, source=source, sweep_points=sweep_points, task=point_task,
+                overrides=overrides or None, study=group if overrides else None):
+            planned.append((variant, seed, run, point_task))
+    todo = [(variant, seed, run, t) for variant, seed, run, t in planned if run.status is not RunStatus.FINISHED]
     if workers == 1 and backend is Backend.LOCAL:
-        for variant, seed, run in todo:
+        for variant, seed, run, point_task in todo:
             callback = None if on_rollout is None else (lambda ev, v=variant, s=seed: on_rollout(v, s, ev))
-            learn(store, run, task=task, on_rollout=callback)
+            learn(store, run, task=point_task, on_rollout=callback)
     elif todo:
         with make_pool(workers, backend, address, warm, (experiment.model_dump(mode="json"),)) as pool:
-            learn_runs(store, [run for _, _, run in todo], pool, None if on_rollout is None else (
+            learn_runs(store, [run for _, _, run, _ in todo], pool, None if on_rollout is None else (
                 lambda run, ev: on_rollout(run.config["variant"], run.seed, ev)))
+    if sweep_params:
+        from evopolctl.study import summarize_study
+
+        return summarize_study(store, group)
     return summarize(store, group)
 
 

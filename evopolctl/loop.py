@@ -22,13 +22,14 @@ import signal
 import threading
 import time
 from dataclasses import dataclass
-from typing import Callable, Iterable, Iterator, Protocol
+from typing import Any, Callable, Iterable, Iterator, Mapping, Protocol
 
 import numpy as np
+from pydantic import ValidationError
 
 from evopolctl.coman import MODEL_VERSION
 from evopolctl.config import Experiment, ScheduleKind, load_experiment
-from evopolctl.errors import EvopolError, ResumeRefused, RolloutAborted, StoreError
+from evopolctl.errors import BadInput, EvopolError, ResumeRefused, RolloutAborted, StoreError
 from evopolctl.learners.power import Candidate, EliteEntry, PoWER
 from evopolctl.learners.schedules import Progress, initial_resolution, next_resolution
 from evopolctl.learners.sweep import ConstantSweep
@@ -149,11 +150,44 @@ def learner_at(where: Standing, experiment: Experiment, task: Task) -> Learner:
     return learner
 
 
+def with_overrides(experiment: Experiment, overrides: Mapping[str, Any] | None) -> Experiment:
+    """``experiment`` with settings replaced: ``{"task.sim.spring_stiffness": 1000.0, ...}``,
+    dotted paths into the experiment's document, validated as a file would be.
+
+    Raises
+    ------
+    BadInput
+        A path that names no setting, or a value the setting does not take (naming both).
+    """
+    if not overrides:
+        return experiment
+    doc = experiment.model_dump(mode="json")
+    for path, value in overrides.items():
+        *parents, leaf = path.split(".")
+        table = doc
+        for key in parents:
+            table = table.get(key) if isinstance(table, dict) else None
+            if not isinstance(table, dict):
+                raise BadInput(f"{path}: {key!r} is not a table of the experiment")
+        if leaf not in table:
+            raise BadInput(f"{path}: the experiment has no setting {leaf!r} there")
+        table[leaf] = value
+    try:
+        return Experiment.model_validate(doc)
+    except ValidationError as exc:
+        problems = "; ".join(f"{'.'.join(map(str, e['loc']))}: {e['msg']}" for e in exc.errors())
+        raise BadInput(f"{', '.join(f'{k}={v!r}' for k, v in overrides.items())}: {problems}") from None
+
+
 def run_config(experiment: Experiment, *, source: str | None, group: str | None = None,
-               variant: str | None = None, sweep_points: int | None = None, task: Task | None = None) -> dict:
-    """What the store keeps as a run's config: the validated experiment and where it came from
-    (and, for a task of other code, ``task``: which entry and package version built it)."""
+               variant: str | None = None, sweep_points: int | None = None, task: Task | None = None,
+               overrides: Mapping[str, Any] | None = None, study: str | None = None) -> dict:
+    """What the store keeps as a run's config: the validated experiment (with ``overrides``
+    applied; the overrides are kept as well, and the ``study`` they belong to) and where it came
+    from (and, for a task of other code, ``task``: which entry and package version built it)."""
     doc = {"experiment": experiment.model_dump(mode="json"), "source": source, "group": group, "variant": variant}
+    if overrides:
+        doc["overrides"], doc["study"] = dict(overrides), study
     if experiment.task.kind == "walking":
         doc["model"] = MODEL_VERSION
     if sweep_points is not None:
@@ -175,11 +209,14 @@ def experiment_of(run: RunInfo) -> Experiment:
 
 def start_run(store: RolloutStore, experiment: Experiment, *, seed: int | None = None, name: str | None = None,
               source: str | None = None, group: str | None = None, variant: str | None = None,
-              sweep_points: int | None = None, task: Task | None = None) -> RunInfo:
+              sweep_points: int | None = None, task: Task | None = None,
+              overrides: Mapping[str, Any] | None = None, study: str | None = None) -> RunInfo:
     """Create a run in the store, ``pending`` (nothing is executed yet); ``task``, when built
-    already, is the one the run learns (the source of a task of other code is stored)."""
+    already, is the one the run learns (the source of a task of other code is stored).
+    ``experiment`` has its ``overrides`` applied already (:func:`with_overrides`)."""
     seed = experiment.seed if seed is None else seed
-    config = run_config(experiment, source=source, group=group, variant=variant, sweep_points=sweep_points, task=task)
+    config = run_config(experiment, source=source, group=group, variant=variant, sweep_points=sweep_points, task=task,
+                        overrides=overrides, study=study)
     return store.create_run(name=name, task=experiment.task.kind, config=config,
                             config_hash=experiment.config_hash(), seed=seed)
 
@@ -198,7 +235,8 @@ def check_resumable(run: RunInfo) -> None:
             "continue the same robot; start a new run with `evopolctl learn`")
     source = run.config.get("source")
     if source and os.path.exists(source):
-        current = variant_experiment(load_experiment(source), run.config.get("variant")).config_hash()
+        current = variant_experiment(with_overrides(load_experiment(source), run.config.get("overrides")),
+                                     run.config.get("variant")).config_hash()
         if current != run.config_hash:
             raise ResumeRefused(
                 f"run {run.run_id} ({run.name}) was started from {source}, which has changed since; "

@@ -13,7 +13,7 @@ import typer
 from evopolctl import api, loop
 from evopolctl.commands.common import DbOpt, JsonOpt, err, print_json, resume_hint, run_doc, say, with_db
 from evopolctl.commands.progress import clock, progress
-from evopolctl.compare import DEFAULT_VARIANTS, VARIANTS, run_comparison
+from evopolctl.compare import DEFAULT_VARIANTS, VARIANTS, parse_sweep_param, run_comparison, study_points
 from evopolctl.config import MAX_SEED, MAX_SEEDS, MAX_SWEEP_POINTS, load_experiment
 from evopolctl.errors import BadInput
 from evopolctl.extras import check_before_runs
@@ -151,21 +151,28 @@ def compare(
     variants: Annotated[str, typer.Option(help=f"Comma-separated variants among {', '.join(VARIANTS)}: cma = CMA-ES "
                                           "at knots_to knots, same budget; sweep = one run of constant policies.")] = ",".join(DEFAULT_VARIANTS),
     sweep_points: Annotated[int, typer.Option(min=2, max=MAX_SWEEP_POINTS, help="Constant values in [0, 1] the sweep variant tries.")] = 21,
-    group: Annotated[str | None, typer.Option(help="Comparison group to add the runs to [default: a new one].")] = None,
+    group: Annotated[str | None, typer.Option(help="Comparison group to add the runs to [default: a new one]; with --sweep-param, the study's name.")] = None,
+    sweep_param: Annotated[list[str] | None, typer.Option(
+        "--sweep-param", help="PATH=V1,V2,...: repeat the comparison for each value of an experiment setting (sim. and gait. "
+        "stand for the task's tables, e.g. sim.spring_stiffness=156,1000,5000); repeated: every combination. A study: "
+        "`evopolctl study NAME` summarises it.")] = None,
     db: DbOpt = None,
     as_json: JsonOpt = False,
 ) -> None:
-    """Fixed (knots_to knots) vs the file's evolving schedule over many seeds (the paper's Fig. 4, 6), and baselines."""
+    """Fixed (knots_to knots) vs the file's evolving schedule over many seeds (the paper's Fig. 4, 6), and baselines; with --sweep-param, a study over settings."""
     experiment = load_experiment(file)
+    swept = [parse_sweep_param(text, experiment) for text in sweep_param or []]
     chosen = tuple(v.strip() for v in variants.split(",") if v.strip())
     unknown = sorted(set(chosen) - set(VARIANTS))
     if unknown or not chosen:
         raise BadInput(f"--variants: unknown {unknown or 'empty'}; choose from {', '.join(VARIANTS)}")
     check_before_runs(variants=chosen, backend=backend)
-    group_name = group or f"{experiment.name or experiment.task.kind}-compare-{int(time.time() * 1000)}"
+    kind = "study" if swept else "compare"
+    group_name = group or f"{experiment.name or experiment.task.kind}-{kind}-{int(time.time() * 1000)}"
     per_run = experiment.learner.n_rollouts
     sizes = {v: (sweep_points, 1) if v == "sweep" else (per_run, seeds) for v in chosen}
-    with RolloutStore(db) as store, progress(sum(n * k for n, k in sizes.values()), "compare") as bar:
+    n_points = len(study_points(swept)) if swept else 1
+    with RolloutStore(db) as store, progress(n_points * sum(n * k for n, k in sizes.values()), kind) as bar:
         def tick(variant: str, seed: int, ev: loop.RolloutEvent) -> None:
             bar.advance(1, f"{variant} seed {seed}")
 
@@ -173,17 +180,21 @@ def compare(
             doc = run_comparison(store, experiment, seeds=seeds, seed_base=seed_base,
                                  source=os.path.abspath(file), on_rollout=tick,
                                  workers=workers, backend=backend, address=address,
-                                 variants=chosen, sweep_points=sweep_points, group=group_name)
+                                 variants=chosen, sweep_points=sweep_points, group=group_name, sweep_params=swept)
         except KeyboardInterrupt:
             err.print(f"interrupted: every finished rollout is stored; continue the comparison with:\n  "
-                      f"{compare_hint(file, group_name, seeds, seed_base, chosen, sweep_points, db)}", highlight=False)
+                      f"{compare_hint(file, group_name, seeds, seed_base, chosen, sweep_points, db, sweep_param)}", highlight=False)
             raise typer.Exit(130)
         except WorkerLost as exc:
             say("stopped", "yellow", f"{exc}; every finished rollout is stored; continue the comparison with: "
-                f"{compare_hint(file, group_name, seeds, seed_base, chosen, sweep_points, db)}")
+                f"{compare_hint(file, group_name, seeds, seed_base, chosen, sweep_points, db, sweep_param)}")
             raise typer.Exit(1)
     if as_json:
         print_json(doc)
+        return
+    if swept:
+        err.print(f"study {group_name}: {len(doc['points'])} points"
+                  f"\nnext: {with_db(f'evopolctl study {shlex.quote(group_name)}', db)}", highlight=False)
         return
     for variant, v in doc["variants"].items():
         goal = f", goal reached in {100 * v['goal_share']:.0f} %" if "goal_share" in v else ""
@@ -197,13 +208,15 @@ def compare(
 
 
 def compare_hint(file: Path, group: str, seeds: int, seed_base: int, variants: tuple[str, ...], sweep_points: int,
-                 db: str | None) -> str:
+                 db: str | None, sweep_param: list[str] | None = None) -> str:
     """The command that continues an interrupted comparison (the same runs, resumed), with the
     same --db (:func:`~evopolctl.commands.common.with_db`)."""
     words = ["evopolctl", "compare", str(file), "--group", group, "--seeds", str(seeds), "--seed-base", str(seed_base),
              "--variants", ",".join(variants)]
     if "sweep" in variants:
         words += ["--sweep-points", str(sweep_points)]
+    for text in sweep_param or []:
+        words += ["--sweep-param", text]
     return with_db(" ".join(shlex.quote(w) for w in words), db)
 
 
