@@ -52,7 +52,7 @@ def parse_sweep_param(text: str, experiment: Experiment) -> SweepParam:
     Raises
     ------
     BadInput
-        No ``=``, no values, or a path that names no setting of the experiment.
+        No ``=``, no values, a repeated value, or a path that names no setting of the experiment.
     """
     path, sep, raw = text.partition("=")
     path = path.strip()
@@ -64,8 +64,16 @@ def parse_sweep_param(text: str, experiment: Experiment) -> SweepParam:
     values = [_toml_value(v.strip()) for v in raw.split(",") if v.strip()]
     if len(set(map(repr, values))) != len(values):
         raise BadInput(f"--sweep-param {text!r}: a value is repeated")
-    with_overrides(experiment, {path: values[0]})  # the path and a first value must be valid
+    current = doc
+    for key in path.split("."):
+        current = current.get(key, _MISSING) if isinstance(current, dict) else _MISSING
+    if current is _MISSING or isinstance(current, dict):
+        raise BadInput(f"--sweep-param {text!r}: {path} is not a setting of the experiment")
+    # the values are checked per point, together with the other swept settings
     return path, values
+
+
+_MISSING = object()
 
 
 def _toml_value(text: str) -> Any:

@@ -17,7 +17,7 @@ from scipy.interpolate import CubicSpline, interp1d
 
 from evopolctl.coman import GEOMETRY, Inertial, Side, leg_inertials, payload_inertial, waist_inertial
 from evopolctl.errors import GaitError
-from evopolctl.gait.ik import LEG_LINKS, ik, link_frames
+from evopolctl.gait.ik import LEG_LINKS, check_joint_limits, ik, link_frames
 
 #: Largest CoM error :func:`waist_for_com` leaves, m.
 COM_TOLERANCE = 1e-9
@@ -114,15 +114,18 @@ def waist_for_com(body: MassModel, com: np.ndarray, foot_left: np.ndarray, foot_
     Raises
     ------
     GaitError
-        The IK cannot reach a pose on the way (naming the sample and the leg), or the error does
-        not fall below :data:`COM_TOLERANCE` in :data:`MAX_ITERATIONS` iterations.
+        The IK cannot reach a pose on the way or the solution leaves a joint's limits (naming the
+        sample and the leg), or the error does not fall below :data:`COM_TOLERANCE` in
+        :data:`MAX_ITERATIONS` iterations.
     """
     com = np.atleast_2d(np.asarray(com, dtype=float))
     n = com.shape[0]
     feet = ((Side.LEFT, foot_left), (Side.RIGHT, foot_right))
 
     def solve(w: np.ndarray, rows: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        q = np.hstack([ik(w, f[rows], side, knee_min=knee_min, t=None if t is None else t[rows]) for side, f in feet])
+        # joint limits are checked on the solution only: an iterate on the way may pass them
+        q = np.hstack([ik(w, f[rows], side, knee_min=knee_min, t=None if t is None else t[rows], check_limits=False)
+                       for side, f in feet])
         return whole_body_com(body, w, q[:, :6], q[:, 6:]), q
 
     def newton(rows: np.ndarray, waist: np.ndarray, step: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -156,4 +159,7 @@ def waist_for_com(body: MassModel, com: np.ndarray, foot_left: np.ndarray, foot_
     # each sample's own Jacobian (interpolated), for the last stage to converge in two steps
     steps = interp1d(coarse, inverse_jacobian(coarse, waist), axis=0)(np.arange(n))
     offset = CubicSpline(coarse, waist - com[coarse])(np.arange(n))
-    return newton(np.arange(n), com + offset, steps)
+    waist, joints = newton(np.arange(n), com + offset, steps)
+    for i, (side, _) in enumerate(feet):
+        check_joint_limits(joints[:, 6 * i:6 * i + 6], side, t)
+    return waist, joints
