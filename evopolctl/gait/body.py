@@ -88,9 +88,11 @@ def waist_for_com(body: MassModel, com: np.ndarray, foot_left: np.ndarray, foot_
                   knee_min: float, t: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
     """Waist positions whose leg IK puts the whole-body CoM on ``com``, and those joint angles.
 
-    Newton's method with one Jacobian: the CoM moves with the waist almost as a rigid shift
-    scaled by the share of the mass above the feet, so the Jacobian of the first sample at the
-    first guess serves every sample, and each iteration shrinks the error about tenfold.
+    Newton's method in three stages: the first sample, with its Jacobian (the CoM moves with
+    the waist almost as a rigid shift scaled by the share of the mass above the feet, so one
+    Jacobian shrinks the error about tenfold per iteration); every :data:`COARSE`-th sample
+    with that Jacobian; then every sample with its own Jacobian, interpolated from the coarse
+    ones, which converges in two iterations.
 
     Parameters
     ----------
