@@ -4,13 +4,19 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from pydantic import BaseModel, Field
+from pydantic import BaseModel, Field, model_validator
 
 from evopolctl.energy import EnergyVariant
 from evopolctl.errors import ConfigError
 from evopolctl.gait.body import MassModel, mass_model
 from evopolctl.gait.params import GaitParams, check_rollout_memory
 from evopolctl.tables import PARAMS_CONFIG, find_table, read_toml, validate
+
+
+#: Largest spring_stiffness * timestep^2, N m s^2/rad: an undamped SEA spring on the foot (about
+#: 3e-3 kg m^2 about the ankle) stays stable below it. Measured on the walking gait: 2000 Nm/rad
+#: walks at 1 ms, 3000 and 5000 diverge at some heights; 5000 walks at 0.5 ms.
+MAX_SPRING_STIFFNESS_STEP2 = 2000.0 * 0.001**2
 
 
 class SimParams(BaseModel):
@@ -25,7 +31,7 @@ class SimParams(BaseModel):
     timestep: float = Field(0.001, ge=0.0005, le=0.001, description="Integration step, s.")
     kp: float = Field(300.0, gt=0, description="Motor-side position gain, Nm/rad (joint space).")
     kd: float = Field(10.0, ge=0, description="Motor-side velocity gain, Nm s/rad (joint space).")
-    spring_stiffness: float = Field(156.0, gt=0, le=20000.0, description="Stiffness of each SEA spring (knee and ankle pitch), Nm/rad (COMAN: 156). A large value is practically rigid: 5000 Nm/rad deflects under 0.1 deg in walking; the bound keeps the spring stable at a 1 ms step.")
+    spring_stiffness: float = Field(156.0, gt=0, le=8000.0, description="Stiffness of each SEA spring (knee and ankle pitch), Nm/rad (COMAN: 156). A large value is practically rigid: 2000 Nm/rad deflects 0.4 deg in walking. At most 2000 at a 1 ms step, 8000 at 0.5 ms: a stiffer undamped spring on the foot is unstable at that step.")
     spring_damping: float = Field(0.0, ge=0, description="Viscous damping of each SEA spring, Nm s/rad.")
     joint_friction: bool = Field(True, description="Coulomb friction on every joint, link side (the measured mid values: hip pitch 2.2, knee 2.4, ankle pitch 2.0, other joints 2.0 to 2.2 Nm); false: none.")
     joint_damping: float = Field(0.0, ge=0, le=100.0, description="Viscous friction on every joint, link side, Nm s/rad (not measured on COMAN: 0 by default).")
@@ -45,6 +51,15 @@ class SimParams(BaseModel):
         EnergyVariant.NO_REGENERATION, strict=False, description="Energy total the reward uses."
     )
 
+
+    @model_validator(mode="after")
+    def _spring_stable(self) -> "SimParams":
+        if self.spring_stiffness * self.timestep**2 > MAX_SPRING_STIFFNESS_STEP2 * (1 + 1e-9):
+            step = (MAX_SPRING_STIFFNESS_STEP2 / self.spring_stiffness) ** 0.5
+            raise ValueError(f"spring_stiffness {self.spring_stiffness:g} Nm/rad is unstable at timestep "
+                             f"{self.timestep * 1e3:g} ms: it needs timestep <= {step * 1e3:.3g} ms (2000 Nm/rad "
+                             "at 1 ms, 8000 at 0.5 ms; docs/coman-model.md)")
+        return self
 
     def body(self) -> MassModel:
         """The mass distribution these settings give the robot (what the gait plans the CoM of)."""

@@ -109,15 +109,28 @@ def test_half_millisecond_step_walks_the_short_gait_like_one_millisecond(short_p
     assert b.metrics["energy_per_cycle"] == pytest.approx(a.metrics["energy_per_cycle"], rel=0.05)
 
 
-def test_stiffer_springs_walk_and_deflect_by_tau_over_their_own_k(short_pattern, walk_pattern):
-    """The feed-forward predicts the deflection with the model's own stiffness: at 5000 Nm/rad
-    the planned and the measured deflections shrink about 5000 / 156 times, and the robot walks."""
+@pytest.mark.parametrize("stiffness, timestep", [(2000.0, 0.001), (5000.0, 0.0005)])
+def test_stiffer_springs_walk_and_deflect_by_tau_over_their_own_k(short_pattern, stiffness, timestep):
+    """The feed-forward predicts the deflection with the model's own stiffness: the planned and
+    the measured deflections shrink about k / 156 times, and the robot walks (at a step that
+    keeps the stiff spring stable)."""
     soft = MujocoExecutor(SimParams()).run(short_pattern)
-    stiff = MujocoExecutor(SimParams(spring_stiffness=5000.0)).run(short_pattern)
+    stiff = MujocoExecutor(SimParams(spring_stiffness=stiffness, timestep=timestep)).run(short_pattern)
     assert stiff.status is RolloutStatus.OK
     ratio = np.abs(soft.traces["deflection_planned"]).max() / np.abs(stiff.traces["deflection_planned"]).max()
-    assert ratio == pytest.approx(5000.0 / 156.0, rel=0.05)
+    assert ratio == pytest.approx(stiffness / 156.0, rel=0.05)
     assert stiff.metrics["max_deflection_deg"] < soft.metrics["max_deflection_deg"] / 10
+
+
+def test_a_spring_too_stiff_for_the_step_is_refused_naming_the_step_it_needs():
+    """Undamped, 3000 and 5000 Nm/rad springs diverge on the walking gait at 1 ms (the foot's
+    3e-3 kg m^2 on the ankle spring); 5000 walks at 0.5 ms."""
+    from pydantic import ValidationError
+
+    SimParams(spring_stiffness=2000.0)
+    SimParams(spring_stiffness=5000.0, timestep=0.0005)
+    with pytest.raises(ValidationError, match=r"spring_stiffness 5000 Nm/rad is unstable at timestep 1 ms: it needs timestep <= 0\.632 ms"):
+        SimParams(spring_stiffness=5000.0)
 
 
 def test_inverse_dynamics_by_ranges_equals_the_whole_motion_to_the_bit(coman, short_pattern):

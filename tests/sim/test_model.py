@@ -122,7 +122,7 @@ def test_springs_and_friction_are_settings_of_the_sim_table():
     from evopolctl.sim.model import load_model
     from evopolctl.sim.params import SimParams
 
-    stiff = load_model(SimParams(spring_stiffness=5000.0, joint_friction=False, joint_damping=0.3))
+    stiff = load_model(SimParams(spring_stiffness=5000.0, timestep=0.0005, joint_friction=False, joint_damping=0.3))
     m = stiff.model
     assert stiff.spring_stiffness == 5000.0
     for name in SEA_JOINTS:
