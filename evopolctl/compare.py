@@ -237,13 +237,18 @@ def summarize(store: RolloutStore, group: str) -> dict:
     return doc
 
 
+def walked(rollouts: list) -> list:
+    """The rollouts that count for energies: ok and measured (failed and aborted ones are out)."""
+    return [r for r in rollouts if r.status is RolloutStatus.OK and r.energy is not None]
+
+
 def energy_summary(rollouts: list) -> dict | None:
     """A walking run's energies: baseline (rollout 0), best ok rollout, saving; None without energies.
 
     The best is the ok rollout of least energy (for PoWER and CMA-ES runs the last rollout
     re-executes it; a sweep has no such rollout, its best is its least-energy constant).
     """
-    ok = [r for r in rollouts if r.status is RolloutStatus.OK and r.energy is not None]
+    ok = walked(rollouts)
     if not ok or rollouts[0].energy is None:
         return None
     best = min(ok, key=lambda r: (r.energy, r.index))

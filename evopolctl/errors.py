@@ -33,6 +33,10 @@ class SchemaVersionError(StoreInputError):
     """The database was written by another schema version; ``evopolctl db upgrade`` migrates it."""
 
 
+class StudyNotFound(BadInput):
+    """No study (``compare --sweep-param ... --group NAME``) of the given name in the store."""
+
+
 class ResumeRefused(BadInput):
     """A run cannot be resumed as asked (finished, or its experiment file changed)."""
 

@@ -24,6 +24,7 @@ from evopolctl.compare import energy_summary, group_runs  # noqa: E402
 from evopolctl.config import WalkingTaskParams  # noqa: E402
 from evopolctl.policy import SplinePolicy  # noqa: E402
 from evopolctl.report.figures import COLOURS  # noqa: E402
+from evopolctl.spectrum import spectrum  # noqa: E402
 from evopolctl.store.domain import Rollout, RolloutStatus, RunInfo, RunStatus  # noqa: E402
 from evopolctl.store.store import RolloutStore  # noqa: E402
 from evopolctl.tasks.walking import heel_strikes  # noqa: E402
@@ -187,17 +188,6 @@ def deflection_figure(path: Path, t: np.ndarray, fixed: np.ndarray, learned: np.
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8)
     return _save(fig, path)
-
-
-def spectrum(z: np.ndarray, dt: float, pad: int = 8) -> tuple[np.ndarray, np.ndarray]:
-    """Amplitude spectrum of a height signal, m, and its frequencies, Hz (mean removed, Hann window).
-
-    Zero padding to ``pad`` times the length interpolates the spectrum (no new resolution:
-    that is 1 / duration), so the dominant peak is located between bins.
-    """
-    x = (z - z.mean()) * np.hanning(z.size)
-    n = pad * z.size
-    return np.fft.rfftfreq(n, dt), 2 * np.abs(np.fft.rfft(x, n)) / np.hanning(z.size).sum()
 
 
 def spectrum_figure(path: Path, freq: np.ndarray, amp: np.ndarray, freq_base: np.ndarray, amp_base: np.ndarray,
