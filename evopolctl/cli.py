@@ -12,7 +12,7 @@ from typing import Annotated
 import typer
 
 import evopolctl
-from evopolctl.commands import admin, gait, inspect, learning, report, robot, sim
+from evopolctl.commands import admin, gait, inspect, learning, report, robot, sim, study
 from evopolctl.commands.common import err, say
 from evopolctl.errors import BadInput, EvopolError
 
@@ -40,6 +40,7 @@ def _main(version: Annotated[bool, typer.Option("--version", callback=_version, 
 
 learning.register(app)
 report.register(app)
+study.register(app)
 inspect.register(app)
 admin.register(app)
 app.add_typer(gait.app, name="gait")
