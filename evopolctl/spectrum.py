@@ -25,17 +25,19 @@ def spectrum(z: np.ndarray, dt: float, pad: int = 8) -> tuple[np.ndarray, np.nda
     return np.fft.rfftfreq(n, dt), 2 * np.abs(np.fft.rfft(x, n)) / np.hanning(z.size).sum()
 
 
-def dominant_frequency(z: np.ndarray, dt: float, detrend: bool = False) -> float:
+def detrended(z: np.ndarray) -> np.ndarray:
+    """``z`` (n,) less its least-squares line (the fore-aft CoM advances as the robot walks)."""
+    z = np.asarray(z, dtype=float)
+    k = np.arange(z.size)
+    return z - np.polyval(np.polyfit(k, z, 1), k)
+
+
+def dominant_frequency(z: np.ndarray, dt: float) -> float:
     """The frequency, Hz, of the largest spectral peak of ``z`` (n,), sampled every ``dt`` s.
 
     Only frequencies of at least one period in the window (>= 1 / (n dt)) count: below that
-    the padded spectrum shows the window's leakage, not a motion. ``detrend`` removes a
-    least-squares line first (the fore-aft CoM advances as the robot walks).
+    the padded spectrum shows the window's leakage, not a motion.
     """
-    z = np.asarray(z, dtype=float)
-    if detrend:
-        t = np.arange(z.size)
-        z = z - np.polyval(np.polyfit(t, z, 1), t)
-    freq, amp = spectrum(z, dt)
-    resolved = freq >= 1.0 / (z.size * dt)
+    freq, amp = spectrum(np.asarray(z, dtype=float), dt)
+    resolved = freq >= 1.0 / (len(z) * dt)
     return float(freq[resolved][np.argmax(amp[resolved])])

@@ -22,7 +22,7 @@ from evopolctl.config import WalkingTaskParams
 from evopolctl.compare import energy_summary, group_runs, summarize, walked
 from evopolctl.errors import StudyNotFound
 from evopolctl.loop import experiment_of
-from evopolctl.spectrum import dominant_frequency
+from evopolctl.spectrum import detrended, dominant_frequency
 from evopolctl.store.domain import Rollout, RunInfo, RunStatus
 from evopolctl.store.store import RolloutStore
 
@@ -178,13 +178,19 @@ def seed_summary(store: RolloutStore, run: RunInfo, constant: dict | None) -> di
     }
 
 
-def com_frequencies(traces: dict[str, np.ndarray]) -> dict[str, float]:
-    """Dominant frequencies, Hz, of the CoM's vertical (z) and fore-aft (x, detrended) motion
-    over the measured window of a rollout's traces (``t`` (n,) s, ``com`` (n, 3) m, ``measured`` (n,))."""
+def com_signals(traces: dict[str, np.ndarray]) -> tuple[float, dict[str, np.ndarray]]:
+    """The CoM motion a spectrum is taken of, over the measured window of a rollout's traces
+    (``t`` (n,) s, ``com`` (n, 3) m, ``measured`` (n,)): the sample step, s, and
+    ``{"vertical": z, "fore_aft": x detrended}``, each (m,) m."""
     win = np.asarray(traces["measured"], dtype=bool)
     t, com = traces["t"][win], np.asarray(traces["com"], dtype=float)[win]
-    dt = float(t[1] - t[0])
-    return {"vertical": dominant_frequency(com[:, 2], dt), "fore_aft": dominant_frequency(com[:, 0], dt, detrend=True)}
+    return float(t[1] - t[0]), {"vertical": com[:, 2], "fore_aft": detrended(com[:, 0])}
+
+
+def com_frequencies(traces: dict[str, np.ndarray]) -> dict[str, float]:
+    """Dominant frequencies, Hz, of the CoM's vertical and fore-aft motion (:func:`com_signals`)."""
+    dt, signals = com_signals(traces)
+    return {axis: dominant_frequency(z, dt) for axis, z in signals.items()}
 
 
 def _spread(per_seed: list[dict]) -> dict:
@@ -220,3 +226,39 @@ def _modes(task_json: str) -> tuple[dict, ...]:
     params = WalkingTaskParams.model_validate_json(task_json)
     return tuple(m.as_dict() for m in standing_modes(plan_gait(params.gait, body=params.sim.body()), params.sim)
                  if m.damping_ratio < LIGHT_DAMPING)
+
+
+def _pm(spread: dict | None, scale: float = 1.0, unit: str = "", digits: int = 1) -> str:
+    """``mean +- std`` of a spread (times ``scale``), or ``-`` where there is none."""
+    if spread is None:
+        return "-"
+    return f"{scale * spread['mean']:.{digits}f} +- {scale * spread['std']:.{digits}f}{unit}"
+
+
+def study_rows(doc: dict) -> list[dict]:
+    """The table of ``study NAME``: one row per point and learned variant, cells as text."""
+    rows = []
+    for point in doc["points"]:
+        settings = {path.rsplit(".", 1)[-1]: value for path, value in point["overrides"].items()}
+        constant = point.get("best_constant")
+        modes = ", ".join(f"{m['frequency_hz']:.2f} {m['label']}" for m in point.get("modes", []))
+        for variant, v in point.get("variants", {}).items():
+            vs = v["saving_vs_best_constant"] or {}
+            rows.append({
+                **settings, "variant": variant, "seeds": len(v["seeds"]),
+                "vs initial %": _pm(v["saving_vs_initial"], 100),
+                "vs constant % (reward)": _pm(vs.get("reward"), 100),
+                "(paper's signed)": _pm(vs.get("ideal"), 100),
+                "(12 drives)": _pm(vs.get("all_drives"), 100),
+                "peak deflection deg (constant)": f"{_pm(v['max_deflection_deg'], digits=2)}"
+                                                  + (f" ({constant['max_deflection_deg']:.2f})" if constant else ""),
+                "spring J/cycle (constant)": f"{_pm(v['spring_energy_per_cycle'], digits=3)}"
+                                             + (f" ({constant['spring_energy_per_cycle']:.3f})" if constant else ""),
+                "CoM z / x Hz": f"{_pm(v['com_dominant_hz']['vertical'], digits=2)} / "
+                                f"{_pm(v['com_dominant_hz']['fore_aft'], digits=2)}",
+                "modes Hz (damping < 0.3)": modes or "-",
+                "unfinished runs": len(point["unfinished"]),
+            })
+        if not point.get("variants"):
+            rows.append({**settings, "variant": "-", "unfinished runs": len(point["unfinished"])})
+    return rows

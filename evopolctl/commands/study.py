@@ -10,42 +10,6 @@ from evopolctl.commands.common import DbOpt, JsonOpt, OutputFormat, err, print_j
 from evopolctl.store.store import RolloutStore
 
 
-def _pm(spread: dict | None, scale: float = 1.0, unit: str = "", digits: int = 1) -> str:
-    """``mean +- std`` of a spread (times ``scale``), or ``-`` where there is none."""
-    if spread is None:
-        return "-"
-    return f"{scale * spread['mean']:.{digits}f} +- {scale * spread['std']:.{digits}f}{unit}"
-
-
-def study_rows(doc: dict) -> list[dict]:
-    """The table of ``study NAME``: one row per point and learned variant, cells as text."""
-    rows = []
-    for point in doc["points"]:
-        settings = {path.rsplit(".", 1)[-1]: value for path, value in point["overrides"].items()}
-        constant = point.get("best_constant")
-        modes = ", ".join(f"{m['frequency_hz']:.2f} {m['label']}" for m in point.get("modes", []))
-        for variant, v in point.get("variants", {}).items():
-            vs = v["saving_vs_best_constant"] or {}
-            rows.append({
-                **settings, "variant": variant, "seeds": len(v["seeds"]),
-                "vs initial %": _pm(v["saving_vs_initial"], 100),
-                "vs constant % (reward)": _pm(vs.get("reward"), 100),
-                "(paper's signed)": _pm(vs.get("ideal"), 100),
-                "(12 drives)": _pm(vs.get("all_drives"), 100),
-                "peak deflection deg (constant)": f"{_pm(v['max_deflection_deg'], digits=2)}"
-                                                  + (f" ({constant['max_deflection_deg']:.2f})" if constant else ""),
-                "spring J/cycle (constant)": f"{_pm(v['spring_energy_per_cycle'], digits=3)}"
-                                             + (f" ({constant['spring_energy_per_cycle']:.3f})" if constant else ""),
-                "CoM z / x Hz": f"{_pm(v['com_dominant_hz']['vertical'], digits=2)} / "
-                                f"{_pm(v['com_dominant_hz']['fore_aft'], digits=2)}",
-                "modes Hz (damping < 0.3)": modes or "-",
-                "unfinished runs": len(point["unfinished"]),
-            })
-        if not point.get("variants"):
-            rows.append({**settings, "variant": "-", "unfinished runs": len(point["unfinished"])})
-    return rows
-
-
 def study(
     name: Annotated[str | None, typer.Argument(help="The study (compare --sweep-param ... --group NAME) [default: list the studies].")] = None,
     db: DbOpt = None,
@@ -54,7 +18,7 @@ def study(
     """A study's result per point: saving vs the initial gait and vs the same robot's best constant
     height (three energy metrics), spring deflection and energy, the learned CoM's dominant
     frequencies against the robot's modes (docs/study.md). Without NAME: the store's studies."""
-    from evopolctl.study import list_studies, summarize_study
+    from evopolctl.study import list_studies, study_rows, summarize_study
 
     with RolloutStore(db, create=False) as store:
         if name is None:

@@ -25,7 +25,9 @@ STAMP = ".evopolctl-drawn-from"
 
 def _stamp(run: RunInfo, runs: list[RunInfo]) -> str:
     """What a run's report is drawn from: it and its group's runs (ids and latest change)."""
-    drawn = [r for r in runs if r.run_id == run.run_id or (run.group and r.group == run.group)]
+    study = run.config.get("study")  # a study run's report draws every point of the study
+    drawn = [r for r in runs if r.run_id == run.run_id or (run.group and r.group == run.group)
+             or (study and r.config.get("study") == study)]
     return json.dumps({"runs": sorted(r.run_id for r in drawn),
                        "updated_at": max(r.updated_at for r in drawn).isoformat()})
 

@@ -81,12 +81,12 @@ def build_report(store: RolloutStore, run: RunInfo, out: Path) -> dict:
     return _finish(out, run, summary, entries)
 
 
-def _finish(out: Path, run: RunInfo, summary: dict, entries: list[tuple[str, str]]) -> dict:
-    """Write summary.json and index.html (headline first); returns the summary."""
+def _finish(out: Path, run: RunInfo, summary: dict, entries: list[tuple[str, str]], sections: str = "") -> dict:
+    """Write summary.json and index.html (headline first, then ``sections``, HTML); returns the summary."""
     (out / "summary.json").write_text(dumps(summary, indent=2) + "\n")
     entries.append(("summary.json", "Summary (JSON)"))
     write_index(out / "index.html", f"evopolctl report: run {run.run_id} ({run.name})", entries,
-                headline_rows(summary))
+                headline_rows(summary), sections)
     return summary
 
 
@@ -145,7 +145,21 @@ def _walking(store: RolloutStore, run: RunInfo, experiment, out: Path) -> dict:
     entries.append(("rewards.png", "Reward per rollout and the number of knots"))
     summary.update(walking)
     summary["n_falls"] = sum(bool(r.metrics.get("fell")) for r in rollouts)
-    return _finish(out, run, summary, entries)
+    study = run.config.get("study")
+    if not study:
+        return _finish(out, run, summary, entries)
+    from evopolctl.report.study import study_report
+    from evopolctl.study import study_rows
+
+    drawn, doc = study_report(store, study, out, experiment.task.deflection_limit_deg)
+    (out / "study.json").write_text(dumps(doc, indent=2) + "\n")
+    entries += [*drawn, ("study.json", f"Study {study}: the summary of every point (evopolctl study --json)")]
+    summary["study"] = study
+    rows = study_rows(doc)
+    columns = list(dict.fromkeys(k for row in rows for k in row))
+    section = (f"<h2>Study {html.escape(study)}: this run is one of its points</h2>"
+               + html_table(columns, [[row.get(c, "") for c in columns] for row in rows]))
+    return _finish(out, run, summary, entries, section)
 
 
 def html_table(header: list[str] | None, rows: list[list[str]]) -> str:
@@ -176,11 +190,13 @@ def page(path: Path, title: str, body: str) -> None:
 
 
 def write_index(path: Path, title: str, entries: list[tuple[str, str]],
-                headline: list[tuple[str, str]] = ()) -> None:
-    """A run's page: the headline table, links to every file, then every figure."""
+                headline: list[tuple[str, str]] = (), sections: str = "") -> None:
+    """A run's page: the headline table, ``sections`` (HTML), links to every file, then every figure."""
     parts = []
     if headline:
         parts.append(html_table(None, [[what, value] for what, value in headline]))
+    if sections:
+        parts.append(sections)
     parts.append("<ul>" + "".join(f"<li>{link(name, caption)} ({html.escape(name)})</li>" for name, caption in entries)
                  + "</ul>")
     for name, caption in entries:
