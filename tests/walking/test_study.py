@@ -1,0 +1,225 @@
+"""A real tiny stiffness study (runs/walking-short.toml, two stiffnesses, two seeds, a 3-point
+sweep): its summary against numbers recomputed here from the stored rollouts, the `study`
+command, the report's study figures, continuing the study, and resuming one of its runs."""
+
+import json
+import shutil
+import signal
+import subprocess
+import sys
+import time
+
+import numpy as np
+import pytest
+
+from evopolctl.config import load_experiment
+from evopolctl.gait import plan_gait
+from evopolctl.loop import with_overrides
+from evopolctl.sim.modes import standing_modes
+from evopolctl.spectrum import dominant_frequency
+from evopolctl.store.domain import RolloutStatus
+from evopolctl.store.store import RolloutStore
+from evopolctl.study import summarize_study
+
+from tests.walking.conftest import short_toml
+
+pytestmark = pytest.mark.slow
+
+STUDY = "tiny"
+#: 5 rollouts per learned run; a small exploration variance, so some seed beats its initial gait.
+N_ITER, VARIANCE = 4, 0.004
+
+
+def cli(*args: str, check: int | None = 0) -> subprocess.CompletedProcess:
+    proc = subprocess.run([sys.executable, "-m", "evopolctl.cli", *args], capture_output=True, text=True, timeout=600)
+    if check is not None:
+        assert proc.returncode == check, f"exit {proc.returncode}\n{proc.stdout}\n{proc.stderr}"
+    return proc
+
+
+def compare_args(file, db) -> list[str]:
+    return ["compare", str(file), "--variants", "evolving,sweep", "--seeds", "2", "--sweep-points", "3",
+            "--sweep-param", "sim.spring_stiffness=156,2000", "--group", STUDY, "--db", str(db)]
+
+
+def fingerprint(db) -> dict[str, tuple]:
+    """Every run of the store by name: its status and its rollouts (index, status, energy, knots)."""
+    with RolloutStore(str(db), create=False) as store:
+        return {run.name: (run.status.value, [(r.index, r.status.value, r.energy, tuple(np.asarray(r.knots).ravel()))
+                                              for r in store.rollouts(run.run_id)]) for run in store.list_runs()}
+
+
+@pytest.fixture(scope="module")
+def experiment_file(tmp_path_factory):
+    path = short_toml(tmp_path_factory.mktemp("study"), n_iter=N_ITER)
+    text = path.read_text()
+    assert "variance = 0.04 " in text
+    path.write_text(text.replace("variance = 0.04 ", f"variance = {VARIANCE} ", 1))
+    return path
+
+
+@pytest.fixture(scope="module")
+def study_db(experiment_file, tmp_path_factory):
+    db = tmp_path_factory.mktemp("study-db") / "store.db"
+    proc = cli(*compare_args(experiment_file, db))
+    assert f"next: evopolctl study {STUDY} --db {db}" in proc.stderr
+    return db
+
+
+# -- recomputed here, from the stored rollouts, without evopolctl.study --------------------------
+
+def energy_under(metric: str, r) -> float:
+    m = r.metrics
+    return {"reward": m["energy_per_cycle"], "ideal": m["energy_variants"]["ideal"],
+            "all_drives": sum(m["energy_by_joint"].values())}[metric]
+
+
+def expected_points(db) -> dict[float, dict]:
+    """Per stiffness: the sweep's best constant per metric, and each evolving seed's numbers."""
+    points: dict[float, dict] = {}
+    with RolloutStore(str(db), create=False) as store:
+        for run in store.list_runs():
+            stiffness = run.config["overrides"]["task.sim.spring_stiffness"]
+            point = points.setdefault(stiffness, {"seeds": {}})
+            rollouts = store.rollouts(run.run_id, told=True)
+            ok = [r for r in rollouts if r.status is RolloutStatus.OK]
+            if run.config["variant"] == "sweep":
+                point["constant"] = {m: min(energy_under(m, r) for r in ok) for m in ("reward", "ideal", "all_drives")}
+                least = min(ok, key=lambda r: r.metrics["energy_per_cycle"])
+                point["constant_deflection"] = least.metrics["max_deflection_deg"]
+                point["constant_spring"] = least.metrics["spring_energy_per_cycle"]
+                continue
+            best = min(ok, key=lambda r: (r.metrics["energy_per_cycle"], r.index))
+            point["seeds"][run.seed] = {
+                "best": best, "run": run.run_id, "baseline": rollouts[0].metrics["energy_per_cycle"],
+                "traces": store.traces(run.run_id, best.index)}
+    return points
+
+
+def test_the_summary_equals_the_numbers_recomputed_from_the_stored_rollouts(study_db, experiment_file):
+    with RolloutStore(str(study_db), create=False) as store:
+        doc = summarize_study(store, STUDY)
+    expected = expected_points(study_db)
+    assert [p["overrides"] for p in doc["points"]] == [{"task.sim.spring_stiffness": 156},
+                                                         {"task.sim.spring_stiffness": 2000}]
+    savings_vs_initial = []
+    for point in doc["points"]:
+        want = expected[point["overrides"]["task.sim.spring_stiffness"]]
+        assert point["unfinished"] == [] and list(point["variants"]) == ["evolving"]
+        for metric, energy in want["constant"].items():
+            assert point["best_constant"][metric]["energy"] == pytest.approx(energy, rel=1e-12)
+        assert point["best_constant"]["max_deflection_deg"] == pytest.approx(want["constant_deflection"])
+        assert point["best_constant"]["spring_energy_per_cycle"] == pytest.approx(want["constant_spring"])
+        v = point["variants"]["evolving"]
+        assert v["seeds"] == [0, 1]
+        for s in v["per_seed"]:
+            w = want["seeds"][s["seed"]]
+            best = w["best"]
+            assert (s["run"], s["best_rollout"]) == (w["run"], best.index)
+            assert s["baseline_energy"] == pytest.approx(w["baseline"])
+            assert s["best_energy"] == pytest.approx(best.metrics["energy_per_cycle"])
+            assert s["saving_vs_initial"] == pytest.approx(1 - best.metrics["energy_per_cycle"] / w["baseline"])
+            savings_vs_initial.append(s["saving_vs_initial"])
+            for metric, constant in want["constant"].items():
+                assert s["saving_vs_best_constant"][metric] == pytest.approx(1 - energy_under(metric, best) / constant)
+            assert s["max_deflection_deg"] == pytest.approx(best.metrics["max_deflection_deg"])
+            assert s["spring_energy_per_cycle"] == pytest.approx(best.metrics["spring_energy_per_cycle"])
+            assert s["com_offset_mm"] == pytest.approx(best.metrics["com_offset_mm"])
+            win = w["traces"]["measured"].astype(bool)
+            dt = float(np.diff(w["traces"]["t"][win]).mean())
+            z, x = w["traces"]["com"][win, 2], w["traces"]["com"][win, 0]
+            trend = np.polyval(np.polyfit(np.arange(x.size), x, 1), np.arange(x.size))
+            assert s["com_dominant_hz"]["vertical"] == pytest.approx(dominant_frequency(z, dt))
+            assert s["com_dominant_hz"]["fore_aft"] == pytest.approx(dominant_frequency(x - trend, dt))
+        # mean and population std over the seeds
+        for metric in want["constant"]:
+            values = [s["saving_vs_best_constant"][metric] for s in v["per_seed"]]
+            assert v["saving_vs_best_constant"][metric] == pytest.approx({"mean": np.mean(values), "std": np.std(values)})
+        values = [s["max_deflection_deg"] for s in v["per_seed"]]
+        assert v["max_deflection_deg"] == pytest.approx({"mean": np.mean(values), "std": np.std(values)})
+        # the modes are those of this point's robot, the lightly damped ones
+        task = with_overrides(load_experiment(experiment_file), point["overrides"]).task
+        modes = [m.as_dict() for m in standing_modes(plan_gait(task.gait, body=task.sim.body()), task.sim)]
+        assert point["modes"] == [m for m in modes if m["damping_ratio"] < 0.3]
+    assert doc["points"][0]["modes"] != doc["points"][1]["modes"]
+    # learning found something somewhere: a best that is not the initial gait is summarised too
+    assert max(savings_vs_initial) > 0
+
+
+def test_the_dominant_frequency_detrends_and_ignores_what_the_window_cannot_resolve():
+    dt = 0.01
+    t = np.arange(0, 2.6, dt)
+    walk = 0.2 * t + 0.003 * np.sin(2 * np.pi * 1.9 * t)  # advancing 0.2 m/s, swaying 3 mm at 1.9 Hz
+    from evopolctl.spectrum import detrended
+
+    assert dominant_frequency(detrended(walk), dt) == pytest.approx(1.9, abs=0.05)
+    # without detrending, the ramp's leakage peaks at the lowest resolved frequency instead
+    assert dominant_frequency(walk, dt) < 1.0
+
+
+def test_study_prints_a_row_per_point_and_json_that_parses(study_db):
+    table = cli("study", STUDY, "--db", str(study_db)).stdout.splitlines()
+    assert table[0].split()[:3] == ["spring_stiffness", "variant", "seeds"]
+    assert [line.split()[:2] for line in table[1:]] == [["156", "evolving"], ["2000", "evolving"]]
+    doc = json.loads(cli("study", STUDY, "--json", "--db", str(study_db)).stdout)
+    with RolloutStore(str(study_db), create=False) as store:
+        assert doc == json.loads(json.dumps(summarize_study(store, STUDY)))
+    listing = json.loads(cli("study", "--json", "--db", str(study_db)).stdout)
+    assert listing == [{"study": STUDY, "swept": {"task.sim.spring_stiffness": [156, 2000]}, "n_points": 2,
+                        "n_runs": 6, "n_finished": 6}]
+
+
+def test_an_unknown_study_exits_2_naming_it_and_the_studies_there_are(study_db):
+    proc = cli("study", "nope", "--db", str(study_db), check=2)
+    assert "no study 'nope'" in proc.stderr and f"studies: {STUDY}" in proc.stderr
+
+
+def test_the_report_of_a_study_run_draws_the_study(study_db, tmp_path):
+    out = tmp_path / "report"
+    cli("report", "1", "--db", str(study_db), "--out", str(out))
+    for name in ("study_savings.png", "study_deflection.png", "study_spring_energy.png", "study_spectra.png"):
+        assert (out / name).stat().st_size > 10_000, name
+    with RolloutStore(str(study_db), create=False) as store:
+        assert json.loads((out / "study.json").read_text()) == json.loads(json.dumps(summarize_study(store, STUDY)))
+    page = (out / "index.html").read_text()
+    assert f"Study {STUDY}: this run is one of its points" in page and 'src="study_spectra.png"' in page
+
+
+def test_continuing_a_finished_study_adds_nothing(study_db, experiment_file, tmp_path):
+    db = tmp_path / "copy.db"
+    shutil.copy(study_db, db)
+    cli(*compare_args(experiment_file, db))
+    assert fingerprint(db) == fingerprint(study_db)
+
+
+def test_an_interrupted_study_run_resumes_on_its_own_robot_and_a_finished_one_refuses(study_db, experiment_file, tmp_path):
+    """Ctrl-C while the 2000 Nm/rad point learns; `resume` of that run must learn it with its
+    overrides (at 156 Nm/rad its energies would differ), to the same rollouts as the
+    uninterrupted study; the rest of the study then continues to the same store."""
+    db = tmp_path / "int.db"
+    name = f"{STUDY}:spring_stiffness=2000-evolving-s0"
+    proc = subprocess.Popen([sys.executable, "-m", "evopolctl.cli", *compare_args(experiment_file, db)],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    deadline, n = time.monotonic() + 300, 0
+    while time.monotonic() < deadline and proc.poll() is None and n < 2:
+        try:
+            with RolloutStore(str(db), create=False) as store:
+                n = next((r.n_rollouts for r in store.list_runs() if r.name == name), 0)
+        except Exception:  # the store is still being created
+            pass
+        time.sleep(0.02)
+    assert proc.poll() is None, "the study ended before it could be interrupted"
+    proc.send_signal(signal.SIGINT)
+    _, err = proc.communicate(timeout=120)
+    assert proc.returncode == 130, err
+    with RolloutStore(str(db), create=False) as store:
+        run = next(r for r in store.list_runs() if r.name == name)
+        finished = next(r for r in store.list_runs() if r.status.value == "finished")
+    assert run.status.value == "interrupted" and 2 <= run.n_rollouts < N_ITER + 1
+
+    refused = cli("resume", str(finished.run_id), "--db", str(db), check=2)
+    assert "finished" in refused.stderr
+    cli("resume", str(run.run_id), "--db", str(db))
+    assert fingerprint(db)[name] == fingerprint(study_db)[name]
+    cli(*compare_args(experiment_file, db))
+    assert fingerprint(db) == fingerprint(study_db)
