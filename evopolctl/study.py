@@ -260,5 +260,7 @@ def study_rows(doc: dict) -> list[dict]:
                 "unfinished runs": len(point["unfinished"]),
             })
         if not point.get("variants"):
-            rows.append({**settings, "variant": "-", "unfinished runs": len(point["unfinished"])})
+            # finished runs and no number: every learned run's rollouts failed (or there are none)
+            rows.append({**settings, "variant": "(not finished)" if point["unfinished"] else "(none walked)",
+                         "unfinished runs": len(point["unfinished"])})
     return rows

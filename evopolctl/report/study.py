@@ -16,6 +16,7 @@ import matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
+from matplotlib.ticker import NullLocator  # noqa: E402
 
 from evopolctl.report.figures import COLOURS  # noqa: E402
 from evopolctl.spectrum import spectrum  # noqa: E402
@@ -60,8 +61,8 @@ class Axis:
     def style(self, ax) -> None:
         if self.log:
             ax.set_xscale("log")
-        if not self.numeric:
-            ax.set_xticks(range(len(self.ticks)), [str(v) for v in self.ticks])
+            ax.xaxis.set_minor_locator(NullLocator())  # the swept values label the axis, nothing else
+        ax.set_xticks([self.x(v) for v in self.ticks], [str(v) for v in self.ticks])
         ax.set_xlabel(self.path.rsplit(".", 1)[-1])
         ax.grid(alpha=0.3, which="both")
 
