@@ -236,7 +236,8 @@ def _pm(spread: dict | None, scale: float = 1.0, unit: str = "", digits: int = 1
 
 
 def study_rows(doc: dict) -> list[dict]:
-    """The table of ``study NAME``: one row per point and learned variant, cells as text."""
+    """The table of ``study NAME``: one row per point and learned variant (of another task:
+    per variant, its final reward), cells as text."""
     rows = []
     for point in doc["points"]:
         settings = {path.rsplit(".", 1)[-1]: value for path, value in point["overrides"].items()}
@@ -259,7 +260,11 @@ def study_rows(doc: dict) -> list[dict]:
                 "modes Hz (damping < 0.3)": modes or "-",
                 "unfinished runs": len(point["unfinished"]),
             })
-        if not point.get("variants"):
+        for variant, v in point.get("comparison", {}).items():  # another task than walking
+            rows.append({**settings, "variant": variant, "seeds": len(v["seeds"]),
+                         "final reward": f"{v['final_mean']:.4g} +- {v['final_std']:.4g}",
+                         "unfinished runs": len(point["unfinished"])})
+        if not point.get("variants") and not point.get("comparison"):
             # finished runs and no number: every learned run's rollouts failed (or there are none)
             rows.append({**settings, "variant": "(not finished)" if point["unfinished"] else "(none walked)",
                          "unfinished runs": len(point["unfinished"])})

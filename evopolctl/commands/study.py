@@ -37,8 +37,9 @@ def study(
     rows = study_rows(doc)
     columns = list(dict.fromkeys(k for row in rows for k in row))
     print_listing(rows, [(c, lambda d, c=c: d.get(c)) for c in columns], OutputFormat.TABLE)
-    err.print("mean +- std over seeds of each learned run's best rollout; (constant): the best constant height's. "
-              "docs/study.md defines every column.", highlight=False)
+    if any(point.get("variants") for point in doc["points"]):
+        err.print("mean +- std over seeds of each learned run's best rollout; (constant): the best constant "
+                  "height's. docs/study.md defines every column.", highlight=False)
 
 
 def register(app: typer.Typer) -> None:
