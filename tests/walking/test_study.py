@@ -96,13 +96,13 @@ def expected_points(db) -> dict[float, dict]:
     return points
 
 
-def test_the_summary_equals_the_numbers_recomputed_from_the_stored_rollouts(study_db, experiment_file):
+def check_summary(study_db, experiment_file) -> dict:
+    """Assert that the study's summary has the numbers :func:`expected_points` recomputes; returns it."""
     with RolloutStore(str(study_db), create=False) as store:
         doc = summarize_study(store, STUDY)
     expected = expected_points(study_db)
     assert [p["overrides"] for p in doc["points"]] == [{"task.sim.spring_stiffness": 156},
                                                          {"task.sim.spring_stiffness": 2000}]
-    savings_vs_initial = []
     for point in doc["points"]:
         want = expected[point["overrides"]["task.sim.spring_stiffness"]]
         assert point["unfinished"] == [] and list(point["variants"]) == ["evolving"]
@@ -119,7 +119,6 @@ def test_the_summary_equals_the_numbers_recomputed_from_the_stored_rollouts(stud
             assert s["baseline_energy"] == pytest.approx(w["baseline"])
             assert s["best_energy"] == pytest.approx(best.metrics["energy_per_cycle"])
             assert s["saving_vs_initial"] == pytest.approx(1 - best.metrics["energy_per_cycle"] / w["baseline"])
-            savings_vs_initial.append(s["saving_vs_initial"])
             for metric, constant in want["constant"].items():
                 assert s["saving_vs_best_constant"][metric] == pytest.approx(1 - energy_under(metric, best) / constant)
             assert s["max_deflection_deg"] == pytest.approx(best.metrics["max_deflection_deg"])
@@ -142,8 +141,38 @@ def test_the_summary_equals_the_numbers_recomputed_from_the_stored_rollouts(stud
         modes = [m.as_dict() for m in standing_modes(plan_gait(task.gait, body=task.sim.body()), task.sim)]
         assert point["modes"] == [m for m in modes if m["damping_ratio"] < 0.3]
     assert doc["points"][0]["modes"] != doc["points"][1]["modes"]
+    return doc
+
+
+def test_the_summary_equals_the_numbers_recomputed_from_the_stored_rollouts(study_db, experiment_file):
+    doc = check_summary(study_db, experiment_file)
     # learning found something somewhere: a best that is not the initial gait is summarised too
-    assert max(savings_vs_initial) > 0
+    assert max(s["saving_vs_initial"] for p in doc["points"] for s in p["variants"]["evolving"]["per_seed"]) > 0
+
+
+def test_failed_and_aborted_rollouts_are_never_a_best_nor_a_best_constant(study_db, experiment_file, tmp_path):
+    """The same store with the best constant of the 2000 Nm/rad sweep marked failed and the
+    learned best of its seed 0 (and the final rollout that re-executes it) marked failed and
+    aborted: the summary moves to the next ok rollouts, as recomputed."""
+    import sqlalchemy as sa
+
+    db = tmp_path / "marked.db"
+    shutil.copy(study_db, db)
+    with RolloutStore(str(db), create=False) as store:
+        before = summarize_study(store, STUDY)["points"][1]
+    constant = before["best_constant"]["reward"]["rollout"]
+    learned = before["variants"]["evolving"]["per_seed"][0]
+    engine = sa.create_engine(f"sqlite:///{db}")
+    with engine.begin() as conn:
+        mark = sa.text("UPDATE rollouts SET status = :status WHERE run_id = :run AND idx = :idx")
+        conn.execute(mark, {"status": "failed", "run": before["best_constant"]["run"], "idx": constant})
+        conn.execute(mark, {"status": "failed", "run": learned["run"], "idx": learned["best_rollout"]})
+        conn.execute(mark, {"status": "aborted", "run": learned["run"], "idx": N_ITER})
+    engine.dispose()
+    after = check_summary(db, experiment_file)["points"][1]
+    assert after["best_constant"]["reward"]["rollout"] != constant
+    assert after["best_constant"]["reward"]["energy"] > before["best_constant"]["reward"]["energy"]
+    assert after["variants"]["evolving"]["per_seed"][0]["best_rollout"] not in (learned["best_rollout"], N_ITER)
 
 
 def test_the_dominant_frequency_detrends_and_ignores_what_the_window_cannot_resolve():
