@@ -252,3 +252,26 @@ def test_an_interrupted_study_run_resumes_on_its_own_robot_and_a_finished_one_re
     assert fingerprint(db)[name] == fingerprint(study_db)[name]
     cli(*compare_args(experiment_file, db))
     assert fingerprint(db) == fingerprint(study_db)
+
+
+def test_the_study_figures_draw_a_switch_against_a_second_setting(tmp_path):
+    """A boolean setting is a categorical axis; each value of a second swept setting is a line."""
+    from evopolctl.report.study import Axis, _lines, savings_figure, spring_figure
+
+    def point(friction, payload, saving):
+        spread = {"mean": saving, "std": 0.01}
+        return {"overrides": {"task.sim.joint_friction": friction, "task.sim.payload_mass": payload},
+                "best_constant": {"max_deflection_deg": 4.0, "spring_energy_per_cycle": 2.0},
+                "variants": {"evolving": {"saving_vs_initial": spread, "max_deflection_deg": spread,
+                                          "saving_vs_best_constant": {m: spread for m in ("reward", "ideal", "all_drives")},
+                                          "spring_energy_per_cycle": spread}}}
+
+    points = [point(f, p, i / 10) for i, (f, p) in enumerate([(True, 0), (True, 2), (False, 0), (False, 2)])]
+    axis = Axis(points)
+    assert (axis.path, axis.others, axis.numeric, axis.log) == ("task.sim.joint_friction", ["task.sim.payload_mass"],
+                                                              False, False)
+    assert _lines(points, axis, lambda v: v["saving_vs_initial"]) == {
+        ("evolving", "payload_mass=0"): [(0.0, 0.0, 0.01), (1.0, 0.2, 0.01)],
+        ("evolving", "payload_mass=2"): [(0.0, 0.1, 0.01), (1.0, 0.3, 0.01)]}
+    assert savings_figure(tmp_path / "s.png", points, axis).stat().st_size > 10_000
+    assert spring_figure(tmp_path / "d.png", points, axis, "max_deflection_deg", "deg", "t", 11.25).stat().st_size > 10_000
