@@ -45,6 +45,7 @@ from evopolctl.loop import (HeldRun, RolloutEvent, RunStopped, Standing, Step, e
                             experiment_of, learner_at, learning_steps, standing)
 from evopolctl.policy import SplinePolicy
 from evopolctl.store.domain import RunInfo
+from evopolctl.store.errors import RolloutIndexConflict
 from evopolctl.store.store import RolloutStore
 from evopolctl.tasks import Outcome, Task, make_task, rollout_seed
 
@@ -437,10 +438,17 @@ def learn_runs(store: RolloutStore, runs: list[RunInfo], pool: Pool,
     except BaseException:
         # Store what the others finish while they stop; leave every run still held resumable.
         others = RunStopped("stopped with the other runs of its pool")
+        gapped: set[Hashable] = set()
         try:
             for event in pool.stop(STOP_GRACE_S):
-                if event.key in held:
+                if event.key not in held or event.key in gapped:
+                    continue
+                try:
                     held[event.key].commit(event.value)
+                except RolloutIndexConflict:
+                    # Ctrl-C fell between receiving a step of this run and storing it: its later
+                    # steps cannot follow the lost one; the run resumes after its last stored rollout
+                    gapped.add(event.key)
         except (RunStopped, KeyboardInterrupt):
             pass  # a second fault or Ctrl-C: keep what is stored, stop at once
         finally:
