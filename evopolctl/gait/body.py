@@ -141,17 +141,17 @@ def waist_for_com(body: MassModel, com: np.ndarray, foot_left: np.ndarray, foot_
         raise GaitError(f"sample {rows[i]}: the model's CoM stays {1e3 * np.abs(err[i]).max():.3g} mm off "
                         f"the plan after {MAX_ITERATIONS} iterations of the waist")
 
-    # The first sample from a reachable pose (hips half a thigh above the CoM), with its own
-    # Jacobian, which then serves every sample; then every COARSE-th sample; then all, starting
-    # from the waist offset interpolated by a cubic spline. The residual must be smooth as well
-    # as small: the inverse dynamics differentiates the waist twice, and a 1e-6 m kink between
-    # two samples 1 ms apart is an acceleration of 1 m/s^2.
     def inverse_jacobian(rows: np.ndarray, waist: np.ndarray) -> np.ndarray:
         h = 1e-5
         base, _ = solve(waist, rows)
         jac = np.stack([(solve(waist + h * e, rows)[0] - base) / h for e in np.eye(3)], axis=-1)
         return np.linalg.inv(jac)
 
+    # The first sample from a reachable pose (hips half a thigh above the CoM), with its own
+    # Jacobian, which then serves every sample; then every COARSE-th sample; then all, starting
+    # from the waist offset interpolated by a cubic spline. The residual must be smooth as well
+    # as small: the inverse dynamics differentiates the waist twice, and a 1e-6 m kink between
+    # two samples 1 ms apart is an acceleration of 1 m/s^2.
     first = np.array([0])
     waist = com[first] + np.array([0.0, 0.0, GEOMETRY.thigh / 2])
     step = inverse_jacobian(first, waist)[0]
