@@ -22,8 +22,8 @@ import numpy as np
 
 from evopolctl.config import Experiment
 from evopolctl.errors import BadInput
-from evopolctl.loop import (BASELINES, SWEEP_POINTS, RolloutEvent, learn, start_run, variant_experiment,
-                            with_overrides)
+from evopolctl.loop import (BASELINES, SWEEP_POINTS, RolloutEvent, learn, setting_table, start_run,
+                            variant_experiment, with_overrides)
 from evopolctl.store.domain import RolloutStatus, RunInfo, RunStatus
 from evopolctl.store.store import RolloutStore
 from evopolctl.tasks import Task, make_task
@@ -64,16 +64,15 @@ def parse_sweep_param(text: str, experiment: Experiment) -> SweepParam:
     values = [_toml_value(v.strip()) for v in raw.split(",") if v.strip()]
     if len(set(map(repr, values))) != len(values):
         raise BadInput(f"--sweep-param {text!r}: a value is repeated")
-    current = doc
-    for key in path.split("."):
-        current = current.get(key, _MISSING) if isinstance(current, dict) else _MISSING
-    if current is _MISSING or isinstance(current, dict):
+    try:
+        table, leaf = setting_table(doc, path)
+        setting = not isinstance(table[leaf], dict)
+    except BadInput:
+        setting = False
+    if not setting:
         raise BadInput(f"--sweep-param {text!r}: {path} is not a setting of the experiment")
     # the values are checked per point, together with the other swept settings
     return path, values
-
-
-_MISSING = object()
 
 
 def _toml_value(text: str) -> Any:

@@ -150,6 +150,26 @@ def learner_at(where: Standing, experiment: Experiment, task: Task) -> Learner:
     return learner
 
 
+def setting_table(doc: dict, path: str) -> tuple[dict, str]:
+    """The table of an experiment document that holds the setting at dotted ``path``, and the
+    setting's key in it: ``setting_table(doc, "task.sim.kp")`` is ``(doc["task"]["sim"], "kp")``.
+
+    Raises
+    ------
+    BadInput
+        A part of the path is not a table, or the last part names nothing there.
+    """
+    *parents, leaf = path.split(".")
+    table = doc
+    for key in parents:
+        table = table.get(key) if isinstance(table, dict) else None
+        if not isinstance(table, dict):
+            raise BadInput(f"{path}: {key!r} is not a table of the experiment")
+    if leaf not in table:
+        raise BadInput(f"{path}: the experiment has no setting {leaf!r} there")
+    return table, leaf
+
+
 def with_overrides(experiment: Experiment, overrides: Mapping[str, Any] | None) -> Experiment:
     """``experiment`` with settings replaced: ``{"task.sim.spring_stiffness": 1000.0, ...}``,
     dotted paths into the experiment's document, validated as a file would be.
@@ -163,14 +183,7 @@ def with_overrides(experiment: Experiment, overrides: Mapping[str, Any] | None) 
         return experiment
     doc = experiment.model_dump(mode="json")
     for path, value in overrides.items():
-        *parents, leaf = path.split(".")
-        table = doc
-        for key in parents:
-            table = table.get(key) if isinstance(table, dict) else None
-            if not isinstance(table, dict):
-                raise BadInput(f"{path}: {key!r} is not a table of the experiment")
-        if leaf not in table:
-            raise BadInput(f"{path}: the experiment has no setting {leaf!r} there")
+        table, leaf = setting_table(doc, path)
         table[leaf] = value
     try:
         return Experiment.model_validate(doc)

@@ -12,7 +12,6 @@ modes. docs/study.md defines every number.
 
 from __future__ import annotations
 
-import json
 from functools import lru_cache
 from typing import Any, Callable
 
