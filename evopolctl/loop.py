@@ -210,11 +210,19 @@ def run_config(experiment: Experiment, *, source: str | None, group: str | None 
     return doc
 
 
+def model_version(run: RunInfo) -> int | None:
+    """The version of the COMAN model a walking run was learned on (runs from before versions
+    were stored are 1); None for another task."""
+    if run.config["experiment"].get("task", {}).get("kind") != "walking":
+        return None
+    return run.config.get("model", 1)
+
+
 def experiment_of(run: RunInfo) -> Experiment:
     """The experiment a run was started with, as stored (for a walking run of model 1, without
     the gait's ``waist_above_com``, which model 2 replaced by the model's own CoM)."""
     doc = run.config["experiment"]
-    if doc.get("task", {}).get("kind") == "walking" and run.config.get("model", 1) == 1:
+    if model_version(run) == 1:
         gait = {k: v for k, v in doc["task"].get("gait", {}).items() if k != "waist_above_com"}
         doc = {**doc, "task": {**doc["task"], "gait": gait}}
     return Experiment.model_validate(doc)
@@ -240,8 +248,8 @@ def check_resumable(run: RunInfo) -> None:
     variant reads it)."""
     if run.status is RunStatus.FINISHED:
         raise ResumeRefused(f"run {run.run_id} ({run.name}) is finished: all {run.n_rollouts} rollouts are stored")
-    model = run.config.get("model", 1)
-    if run.config["experiment"].get("task", {}).get("kind") == "walking" and model != MODEL_VERSION:
+    model = model_version(run)
+    if model not in (None, MODEL_VERSION):
         raise ResumeRefused(
             f"run {run.run_id} ({run.name}) was learned on version {model} of the COMAN model; this evopolctl "
             f"simulates version {MODEL_VERSION} (docs/coman-model.md, 'Model versions'), so its rollouts would not "
