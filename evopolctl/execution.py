@@ -327,10 +327,13 @@ def measure(pattern: GaitPattern, channels: Mapping[str, np.ndarray], *, step: f
     }
     complete = reason is None
     peak = np.rad2deg(np.abs(deflection).max(axis=0))
-    full_deflection = channels["link_angle"][:, _SEA_COLUMNS] - channels["motor_angle"][:, _SEA_COLUMNS]
-    window = traces["measured"]
-    support = support_points(link, traces["waist_pos"], quat, traces["contact"])
-    support_planned = support_points(pattern.joints[:n], pattern.waist[:n], None, traces["contact"])
+    spring = offsets = None
+    if complete:  # of a whole walk only, as its energy (leg odometry over every sample is not free)
+        full_deflection = channels["link_angle"][:, _SEA_COLUMNS] - channels["motor_angle"][:, _SEA_COLUMNS]
+        spring = spring_energy(full_deflection, spring_stiffness, measured_full) / max(n_cycles, 1)
+        support = support_points(link, traces["waist_pos"], quat, traces["contact"])
+        support_planned = support_points(pattern.joints[:n], pattern.waist[:n], None, traces["contact"])
+        offsets = com_offsets(traces["com"], traces["com_planned"], support, support_planned, traces["measured"])
     metrics: dict[str, Any] = {
         "fell": not complete,
         "reason": reason,
@@ -339,10 +342,8 @@ def measure(pattern: GaitPattern, channels: Mapping[str, np.ndarray], *, step: f
         "energy_by_joint": energy.by_joint if complete else None,
         "energy_variants": {v.value: e for v, e in energy.variants.items()} if complete else None,
         "n_cycles": n_cycles,
-        "spring_energy_per_cycle": spring_energy(full_deflection, spring_stiffness, measured_full) / max(n_cycles, 1)
-        if complete else None,
-        "com_offset_mm": com_offsets(traces["com"], traces["com_planned"], support, support_planned, window)
-        if complete else None,
+        "spring_energy_per_cycle": spring,
+        "com_offset_mm": offsets,
         "max_deflection_deg": float(peak.max()),
         "max_deflection_by_joint_deg": dict(zip(SEA_JOINTS, peak.tolist())),
         "zmp_inside_fraction": zmp_inside_fraction(pattern, traces["zmp_measured"], n),
