@@ -24,6 +24,14 @@ from evopolctl.tasks.obstacles import ObstacleTask  # noqa: E402
 COLOURS = {"evolving": "tab:blue", "fixed": "tab:red", "cma": "tab:orange", "sweep": "tab:gray"}
 
 
+
+def save_figure(fig, path: Path) -> Path:
+    """Lay out, write (110 dpi) and close a figure; its path."""
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
 def _policies(r: Rollout, cyclic: bool = False) -> tuple[SplinePolicy, ...]:
     knots = np.atleast_2d(r.knots)
     return tuple(SplinePolicy(row, cyclic) for row in knots)
@@ -74,10 +82,7 @@ def rollouts_figure(path: Path, panels: list[tuple[str, list[Rollout]]], task=No
             obstacle_rollouts(ax, rollouts, task, title)
         else:
             function_rollouts(ax, rollouts, title)
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+    return save_figure(fig, path)
 
 
 def convergence_figure(path: Path, curves: dict[str, tuple[np.ndarray, np.ndarray]], title: str) -> Path:
@@ -90,10 +95,7 @@ def convergence_figure(path: Path, curves: dict[str, tuple[np.ndarray, np.ndarra
     ax.set(xlabel="number of rollouts", ylabel="return", ylim=(0, 1), xlim=(0, None), title=title)
     ax.grid(alpha=0.3)
     ax.legend(loc="lower right")
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+    return save_figure(fig, path)
 
 
 def reward_figure(path: Path, rollouts: list[Rollout], title: str) -> Path:
@@ -108,7 +110,4 @@ def reward_figure(path: Path, rollouts: list[Rollout], title: str) -> Path:
     ax2.set_ylabel("knots")
     # Between the title and the axes: a figure legend sat on the tick labels, one inside on the curves.
     ax.legend(handles=[reward, knots], loc="lower center", bbox_to_anchor=(0.5, 1.0), ncol=2, frameon=False, fontsize=8)
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+    return save_figure(fig, path)

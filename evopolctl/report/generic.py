@@ -37,10 +37,7 @@ def policy_figure(path: Path, rollouts: list[Rollout], cyclic: bool, title: str)
                 label=f"best: rollout {best.index}, R = {best.reward:.4g}")
         ax.set(xlim=(0, 1), xlabel="t (episode time, normalised)", ylabel=f"spline {d}", title=title)
         ax.legend(loc="best", fontsize=8)
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+    return figures.save_figure(fig, path)
 
 
 def trace_figure(path: Path, traces: dict[str, np.ndarray], title: str) -> Path | None:
@@ -59,10 +56,7 @@ def trace_figure(path: Path, traces: dict[str, np.ndarray], title: str) -> Path 
         ax.set(ylabel=name)
     axes[-1, 0].set_xlabel("t" if t is not None else "sample")
     axes[0, 0].set_title(title)
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+    return figures.save_figure(fig, path)
 
 
 def generic_report(store: RolloutStore, run: RunInfo, out: Path, summary: dict) -> tuple[list[tuple[str, str]], dict]:

@@ -18,7 +18,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 from matplotlib.ticker import NullLocator  # noqa: E402
 
-from evopolctl.report.figures import COLOURS  # noqa: E402
+from evopolctl.report.figures import COLOURS, save_figure  # noqa: E402
 from evopolctl.spectrum import spectrum  # noqa: E402
 from evopolctl.store.store import RolloutStore  # noqa: E402
 from evopolctl.study import LEARNED, LIGHT_DAMPING, com_signals, summarize_study  # noqa: E402
@@ -30,13 +30,6 @@ SAVINGS = (("saving_vs_initial", None, "vs the initial gait (reward's metric)"),
            ("saving_vs_best_constant", "all_drives", "vs the best constant height: all 12 drives"))
 #: A mode's line colour by its label.
 MODE_COLOURS = {"fore-aft": "tab:red", "vertical": "tab:orange", "lateral": "tab:cyan", "internal": "tab:gray"}
-
-
-def _save(fig, path: Path) -> Path:
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
 
 
 class Axis:
@@ -100,7 +93,7 @@ def savings_figure(path: Path, points: list[dict], axis: Axis) -> Path:
         axis.style(ax)
         ax.legend(fontsize=8)
     fig.suptitle("Energy saved by the learned gait (best rollout per seed), mean +- std over seeds")
-    return _save(fig, path)
+    return save_figure(fig, path)
 
 
 def spring_figure(path: Path, points: list[dict], axis: Axis, key: str, ylabel: str, title: str,
@@ -118,7 +111,7 @@ def spring_figure(path: Path, points: list[dict], axis: Axis, key: str, ylabel: 
     ax.set(ylabel=ylabel, title=title)
     axis.style(ax)
     ax.legend(fontsize=8)
-    return _save(fig, path)
+    return save_figure(fig, path)
 
 
 def spectra_figure(path: Path, panels: list[tuple[str, list[tuple[np.ndarray, np.ndarray, np.ndarray]], list[dict]]]) -> Path:
@@ -145,7 +138,7 @@ def spectra_figure(path: Path, panels: list[tuple[str, list[tuple[np.ndarray, np
         ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1.0))
     axes[-1, 0].set_xlabel("frequency, Hz")
     fig.suptitle(f"Learned CoM spectra (measured cycles) and the robot's modes with damping < {LIGHT_DAMPING}")
-    return _save(fig, path)
+    return save_figure(fig, path)
 
 
 def study_report(store: RolloutStore, study: str, out: Path, deflection_limit: float | None = None

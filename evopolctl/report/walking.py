@@ -23,19 +23,12 @@ from evopolctl.coman import GEOMETRY, JOINT_NAMES, SAGITTAL_JOINTS, SEA_JOINTS  
 from evopolctl.compare import energy_summary, group_runs  # noqa: E402
 from evopolctl.config import WalkingTaskParams  # noqa: E402
 from evopolctl.policy import SplinePolicy  # noqa: E402
-from evopolctl.report.figures import COLOURS  # noqa: E402
+from evopolctl.report.figures import COLOURS, save_figure  # noqa: E402
 from evopolctl.spectrum import spectrum  # noqa: E402
 from evopolctl.store.domain import Rollout, RolloutStatus, RunInfo, RunStatus  # noqa: E402
 from evopolctl.store.store import RolloutStore  # noqa: E402
 from evopolctl.tasks.walking import heel_strikes  # noqa: E402
 
-
-
-def _save(fig, path: Path) -> Path:
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
 
 
 def _ok(rollouts: list[Rollout]) -> list[Rollout]:
@@ -75,7 +68,7 @@ def energy_figure(path: Path, index: np.ndarray, energy: np.ndarray, failed: np.
            title="Fig. 12: electric energy per walk cycle (6 sagittal drives)")
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8)
-    return _save(fig, path)
+    return save_figure(fig, path)
 
 
 def com_policies_figure(path: Path, policies: list[np.ndarray], best: np.ndarray, strikes: np.ndarray,
@@ -109,7 +102,7 @@ def com_policies_figure(path: Path, policies: list[np.ndarray], best: np.ndarray
     b.set(xlabel="time, s", ylabel="measured CoM height, cm", title="Measured CoM height over the 4 measured cycles")
     b.legend(fontsize=8)
     b.grid(alpha=0.3)
-    return _save(fig, path)
+    return save_figure(fig, path)
 
 
 def joint_energy_figure(path: Path, t: np.ndarray, curves: dict[str, np.ndarray], n_cycles: int) -> Path:
@@ -133,7 +126,7 @@ def joint_energy_figure(path: Path, t: np.ndarray, curves: dict[str, np.ndarray]
         ax.grid(alpha=0.3)
         ax.legend(fontsize=7, ncol=2)
     fig.suptitle("Fig. 10: electric energy of each joint during the 4 measured cycles (solid: the metric's joints)")
-    return _save(fig, path)
+    return save_figure(fig, path)
 
 
 def footholds(foot: np.ndarray, contact: np.ndarray) -> list[tuple[int, float, float]]:
@@ -172,7 +165,7 @@ def zmp_figure(path: Path, zmp: np.ndarray, zmp_ref: np.ndarray, feet: dict[str,
     ax.set(aspect="equal", xlabel="x, m (forward)", ylabel="y, m (left)", title=title)
     # Beside the axes: inside, it hid the ZMP traces.
     ax.legend(fontsize=8, loc="upper left", bbox_to_anchor=(1.01, 1.0))
-    return _save(fig, path)
+    return save_figure(fig, path)
 
 
 def deflection_figure(path: Path, t: np.ndarray, fixed: np.ndarray, learned: np.ndarray, joint: str,
@@ -187,7 +180,7 @@ def deflection_figure(path: Path, t: np.ndarray, fixed: np.ndarray, learned: np.
            ylim=(-1.1 * limit_deg, 1.1 * limit_deg))
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8)
-    return _save(fig, path)
+    return save_figure(fig, path)
 
 
 def spectrum_figure(path: Path, freq: np.ndarray, amp: np.ndarray, freq_base: np.ndarray, amp_base: np.ndarray,
@@ -201,7 +194,7 @@ def spectrum_figure(path: Path, freq: np.ndarray, amp: np.ndarray, freq_base: np
            title="Spectrum of the measured CoM height (measured cycles)")
     ax.grid(alpha=0.3, which="both")
     ax.legend(fontsize=8)
-    return _save(fig, path)
+    return save_figure(fig, path)
 
 
 def sweep_figure(path: Path, heights: np.ndarray, energies: np.ndarray, baseline: float,
@@ -218,7 +211,7 @@ def sweep_figure(path: Path, heights: np.ndarray, energies: np.ndarray, baseline
     ax.set(xlabel="CoM height, cm", ylabel="energy per cycle, J", title="Baseline: constant CoM height sweep")
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8)
-    return _save(fig, path)
+    return save_figure(fig, path)
 
 
 def comparison_figure(path: Path, curves: dict[str, tuple[np.ndarray, np.ndarray]], constant: float | None,
@@ -235,7 +228,7 @@ def comparison_figure(path: Path, curves: dict[str, tuple[np.ndarray, np.ndarray
     ax.set(xlabel="rollout", ylabel="best energy so far / initial energy", title=title)
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8)
-    return _save(fig, path)
+    return save_figure(fig, path)
 
 
 # -- numbers ---------------------------------------------------------------------------------
