@@ -266,7 +266,9 @@ def check_resumable(run: RunInfo) -> None:
 
 @contextlib.contextmanager
 def _sigint_deferred() -> Iterator[None]:
-    """Hold Ctrl-C until the block is done, so a commit is never cut in half by Python."""
+    """Hold Ctrl-C until the block is done, so a commit is never cut in half by Python; then
+    deliver it as the process would have without the block (KeyboardInterrupt, or nothing where
+    SIGINT is ignored, as in a job started in the background)."""
     received: list[object] = []
     try:
         previous = signal.signal(signal.SIGINT, lambda *a: received.append(a))
@@ -278,7 +280,7 @@ def _sigint_deferred() -> Iterator[None]:
     finally:
         signal.signal(signal.SIGINT, previous)
         if received:
-            raise KeyboardInterrupt
+            signal.raise_signal(signal.SIGINT)
 
 
 def _stored_knots(params: np.ndarray) -> np.ndarray:

@@ -79,6 +79,26 @@ def test_sigkill_at_random_moments_then_resume_gives_the_uninterrupted_run(tmp_p
     assert ours == theirs
 
 
+def test_a_run_started_with_sigint_ignored_keeps_ignoring_it_and_finishes(tmp_path):
+    """As a shell's background job (SIGINT ignored): a SIGINT, even one that falls in a
+    commit's deferral window, neither stops the run nor loses a rollout."""
+    exp = long_function(tmp_path, 300)
+    db = str(tmp_path / "ign.db")
+    proc = subprocess.Popen([sys.executable, "-m", "evopolctl.cli", "learn", str(exp), "--db", db, "--seed", "5"],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_IGN))
+    wait_for_rollouts(db, 20)
+    for _ in range(50):  # some land inside a commit
+        proc.send_signal(signal.SIGINT)
+        time.sleep(0.005)
+    _, err = proc.communicate(timeout=120)
+    assert proc.returncode == 0, err
+    with RolloutStore(db, create=False) as store:
+        run = store.get_run(1)
+        assert run.status.value == "finished"
+        assert [r.index for r in store.rollouts(1)] == list(range(301))
+
+
 def test_ctrl_c_leaves_a_resumable_run_exits_130_and_prints_the_resume_command(tmp_path):
     exp = long_function(tmp_path, 3000)
     db = str(tmp_path / "int.db")
