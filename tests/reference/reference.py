@@ -7,6 +7,9 @@ The reference files were made from the branch head before any speed work (f76a3a
 again, on purpose, when the model changed (issue 11: URDF inertials, the planner placing the
 model's whole-body CoM, friction compensation, the new height range). Run it again only for a
 change that is meant to change results, and say so in the commit.
+
+The files hold numbers to the last bit of the mujoco, numpy and scipy they were made with
+(``versions`` in reference.json); CI installs those from .ci/constraints.txt.
 """
 
 from __future__ import annotations
@@ -34,6 +37,35 @@ EXPERIMENTS = ("function.toml", "walking-short.toml")
 WALL_CLOCK = frozenset({"wall_time_s", "realtime_factor"})
 #: Every this many rows of the feed-forward arrays are kept (the whole arrays are hashed).
 FF_STRIDE = 97
+#: The libraries whose last digits the reference holds.
+PINNED = ("mujoco", "numpy", "scipy")
+CONSTRAINTS = REPO / ".ci" / "constraints.txt"
+
+
+def installed_versions() -> dict[str, str]:
+    """The installed version of each library in :data:`PINNED`."""
+    from importlib.metadata import version
+
+    return {name: version(name) for name in PINNED}
+
+
+def constraint_pins() -> dict[str, str]:
+    """``name==version`` lines of .ci/constraints.txt, by lower-case name."""
+    pins = {}
+    for line in CONSTRAINTS.read_text().splitlines():
+        if "==" in line and not line.lstrip().startswith("#"):
+            name, _, ver = line.partition("==")
+            pins[name.strip().lower()] = ver.strip()
+    return pins
+
+
+def version_note(made_with: dict[str, str]) -> str:
+    """Why a reference may differ: the versions it was made with against those installed."""
+    now = installed_versions()
+    if now == made_with:
+        return "the installed mujoco, numpy and scipy are those the reference was made with"
+    return (f"the reference was made with {made_with}, installed are {now}: install with "
+            f"pip install -e '.[test]' -c .ci/constraints.txt")
 
 
 def trace_hash(array: np.ndarray) -> str:
@@ -91,6 +123,7 @@ def main() -> None:
     doc = {toml: run_snapshot(toml) for toml in EXPERIMENTS}
     ff = feedforward_arrays()
     doc["feedforward_hashes"] = {name: trace_hash(v) for name, v in ff.items()}
+    doc["versions"] = installed_versions()
     REFERENCE.write_text(json.dumps(doc, sort_keys=True, separators=(",", ":")) + "\n")
     np.savez_compressed(FEEDFORWARD, **{name: v[::FF_STRIDE] for name, v in ff.items()},
                         **{f"{name}_shape": np.array(v.shape) for name, v in ff.items()})
