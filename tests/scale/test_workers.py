@@ -104,7 +104,7 @@ def alive(pid: int) -> bool:
         return False
     try:
         state = Path(f"/proc/{pid}/stat").read_text().split(")")[-1].split()[0]
-    except FileNotFoundError:  # it exited (and was reaped) after the kill(0) above
+    except (FileNotFoundError, ProcessLookupError):  # it exited (and was reaped) after the kill(0) above: ENOENT or ESRCH
         return False
     return state != "Z"  # a zombie has exited
 
