@@ -5,7 +5,8 @@
 1. ``rollout``: one walking rollout of runs/walking-sim.toml (``MujocoExecutor.run`` of the
    constant nominal height: feed-forward, physics, measurement) against one
    ``mujoco.rollout.rollout`` call of the same model, initial state and controls; interleaved,
-   ``R`` times each.
+   ``R`` times each; ``rollout_coman``, the same under ``controller = "coman"`` (the closed
+   loop stepped from Python, its stabilizer at 200 Hz) against the same bare rollout.
 2. ``learn``: ``evopolctl.loop.learn`` of runs/walking-sim.toml, its first ``N`` rollouts
    (all 180 with ``--rollouts 180``) into a fresh SQLite store, against ``N`` bare rollouts
    (``mujoco.rollout`` of the nominal controls); the loop's time is split into planning,
@@ -42,6 +43,7 @@ from evopolctl.loop import learn, start_run
 from evopolctl.policy import SplinePolicy
 from evopolctl.sim.executor import _on_sim_grid, drive_controls, initial_state
 from evopolctl.sim.feedforward import inverse_dynamics
+from evopolctl.sim.params import Controller
 from evopolctl.store import RolloutStore
 from evopolctl.tasks.walking import WalkingTask
 
@@ -50,7 +52,7 @@ WALKING = RUNS / "walking-sim.toml"
 #: A RAM-backed folder for the store row without the disk (skipped where there is none).
 RAM_DISK = "/dev/shm"
 #: The issue's aims: at most these ratios (store: at least).
-AIMS = {"rollout": 1.3, "learn": 1.6, "store_mean": 50.0}
+AIMS = {"rollout": 1.3, "rollout_coman": 1.5, "learn": 1.6, "store_mean": 50.0}
 
 
 def stats(seconds) -> dict:
@@ -191,12 +193,18 @@ def main() -> None:
     repeat = args.repeat or (3 if args.quick else 9)
     n_rollouts = args.rollouts or (12 if args.quick else 60)
     out: dict = {"cpus": os.cpu_count(), "load_average_1min_start": os.getloadavg()[0], "aims": AIMS}
-    task = WalkingTask(load_experiment(WALKING).task)
-    out["rollout"] = r = bench_rollout(task, Bare(task), repeat)
-    print(f"rollout: executor {1e3 * r['executor_run']['median_s']:.0f} ms (mean {1e3 * r['executor_run']['mean_s']:.0f}), "
-          f"mujoco.rollout {1e3 * r['mujoco_rollout']['median_s']:.0f} ms (mean {1e3 * r['mujoco_rollout']['mean_s']:.0f}): "
-          f"{r['ratio_median']:.2f}x on medians, {r['ratio_mean']:.2f}x on means (aim <= {AIMS['rollout']}x); "
-          f"CPU {r['cpu_ratio_median']:.2f}x")
+    experiment = load_experiment(WALKING)
+    task = WalkingTask(experiment.task)
+    bare = Bare(task)
+    coman = WalkingTask(experiment.task.model_copy(update={
+        "sim": experiment.task.sim.model_copy(update={"controller": Controller.COMAN})}))
+    for key, t in (("rollout", task), ("rollout_coman", coman)):
+        out[key] = r = bench_rollout(t, bare, repeat)
+        print(f"{key} (controller = {t.executor.params.controller.value}): executor "
+              f"{1e3 * r['executor_run']['median_s']:.0f} ms (mean {1e3 * r['executor_run']['mean_s']:.0f}), "
+              f"mujoco.rollout {1e3 * r['mujoco_rollout']['median_s']:.0f} ms (mean {1e3 * r['mujoco_rollout']['mean_s']:.0f}): "
+              f"{r['ratio_median']:.2f}x on medians, {r['ratio_mean']:.2f}x on means (aim <= {AIMS[key]}x); "
+              f"CPU {r['cpu_ratio_median']:.2f}x")
     with tempfile.TemporaryDirectory() as tmp:
         folder = Path(tmp)
         out["learn"] = r = bench_learn(n_rollouts, folder)

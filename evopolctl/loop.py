@@ -218,6 +218,15 @@ def model_version(run: RunInfo) -> int | None:
     return run.config.get("model", 1)
 
 
+def controller_of(experiment: Mapping[str, Any]) -> str | None:
+    """The controller a stored (JSON) experiment document drives the MuJoCo model with (runs from
+    before the setting existed had ``ideal``); None for a task without one."""
+    task = experiment.get("task", {})
+    if task.get("kind") != "walking" or task.get("executor", "mujoco") != "mujoco":
+        return None
+    return task.get("sim", {}).get("controller", "ideal")
+
+
 def experiment_of(run: RunInfo) -> Experiment:
     """The experiment a run was started with, as stored (for a walking run of model 1, without
     the gait's ``waist_above_com``, which model 2 replaced by the model's own CoM)."""
@@ -256,8 +265,14 @@ def check_resumable(run: RunInfo) -> None:
             "continue the same robot; start a new run with `evopolctl learn`")
     source = run.config.get("source")
     if source and os.path.exists(source):
-        current = variant_experiment(with_overrides(load_experiment(source), run.config.get("overrides")),
-                                     run.config.get("variant")).config_hash()
+        experiment = variant_experiment(with_overrides(load_experiment(source), run.config.get("overrides")),
+                                        run.config.get("variant"))
+        stored, now = controller_of(run.config["experiment"]), controller_of(experiment.model_dump(mode="json"))
+        if stored != now:
+            raise ResumeRefused(
+                f"run {run.run_id} ({run.name}) ran its rollouts under controller = {stored!r}; {source} now asks "
+                f"for {now!r}: a run is learned under one controller; start a new run with `evopolctl learn`")
+        current = experiment.config_hash()
         if current != run.config_hash:
             raise ResumeRefused(
                 f"run {run.run_id} ({run.name}) was started from {source}, which has changed since; "

@@ -27,9 +27,10 @@ from evopolctl.coman import DRIVE, Side, coulomb_friction
 from evopolctl.errors import BadInput
 from evopolctl.execution import Outcome, measure, tilt
 from evopolctl.sim import motor
+from evopolctl.sim.controller import ComanLoop, ComanReferences, coman_references
 from evopolctl.sim.feedforward import DriveReference, InverseDynamics
 from evopolctl.sim.model import STATE_SPEC, ComanModel, load_model
-from evopolctl.sim.params import SimParams, steps_per_sample
+from evopolctl.sim.params import Controller, SimParams, steps_per_sample
 
 if TYPE_CHECKING:
     from evopolctl.gait.pattern import GaitPattern
@@ -133,19 +134,67 @@ def fall_check(qpos: np.ndarray, t: np.ndarray, waist_plan_z: np.ndarray, params
 
 #: Control rows of steps ``start`` to ``stop`` (excluded), shape (stop - start, nu).
 Controls = Callable[[int, int], np.ndarray]
+#: One chunk as simulated: time (c,), qpos (c, nq) and sensors (c, nsensordata) at each step's start.
+_Chunk = tuple[np.ndarray, np.ndarray, np.ndarray]
+
+
+def _open_loop(cm: ComanModel, data: mujoco.MjData, state0: np.ndarray, controls: Controls,
+               bounds: list[tuple[int, int]]) -> Iterator[_Chunk]:
+    """``mujoco.rollout`` of each chunk, the next chunk's inputs computed meanwhile."""
+    m, state = cm.model, state0
+    with ThreadPoolExecutor(max_workers=1) as physics:
+        next_ctrl = controls(*bounds[0])
+        for j in range(len(bounds)):
+            running = physics.submit(rollout.rollout, m, data, state[None], next_ctrl[None])
+            if j + 1 < len(bounds):
+                next_ctrl = controls(*bounds[j + 1])
+            states, sensors = running.result()
+            states, sensors = states[0], sensors[0]
+            # state k is after step k; the sensors of step k were computed before it
+            before = np.vstack([state[None], states[:-1]])
+            yield before[:, 0], before[:, cm.state_qpos : cm.state_qpos + m.nq], sensors
+            state = states[-1]
+
+
+def _closed_loop(cm: ComanModel, data: mujoco.MjData, state0: np.ndarray, refs: ComanReferences,
+                 params: SimParams, bounds: list[tuple[int, int]]) -> Iterator[_Chunk]:
+    """The ``coman`` controller's loop (:class:`~evopolctl.sim.controller.ComanLoop`), chunk by chunk."""
+    m = cm.model
+    mujoco.mj_setState(m, data, state0, STATE_SPEC)
+    mujoco.mj_forward(m, data)  # the sensors and kinematics the first controller period reads
+    loop = ComanLoop(cm, refs, params, data)
+    for start, stop in bounds:
+        t = np.empty(stop - start)
+        qpos, sensors = np.empty((stop - start, m.nq)), np.empty((stop - start, m.nsensordata))
+        loop.advance(start, stop, t, qpos, sensors)
+        yield t, qpos, sensors
+
+
+def _diverged(t: np.ndarray) -> tuple[int, str]:
+    """Where MuJoCo reset a diverged state in a chunk (its clock restarts), and the reason."""
+    back = np.flatnonzero(np.diff(t) <= 0)
+    i = int(back[0]) if back.size else t.size - 1
+    return i, (f"simulation diverged at t = {t[i]:.3f} s (MuJoCo: bad acceleration, the state was reset; "
+               "a smaller sim.timestep or softer settings may help)")
 
 
 def simulate_chunks(
-    cm: ComanModel, state0: np.ndarray, ctrl: np.ndarray | Controls, waist_plan_z: np.ndarray, params: SimParams
+    cm: ComanModel, state0: np.ndarray, ctrl: np.ndarray | Controls | ComanReferences, waist_plan_z: np.ndarray,
+    params: SimParams,
 ) -> Iterator[tuple[np.ndarray, np.ndarray, str | None]]:
     """Roll out ``ctrl`` chunk by chunk (``check_interval`` s each), yielding each as it is simulated.
 
+    A chunk in which MuJoCo found a diverged state (its ``mjWARN_BADQACC`` warning: it resets
+    the state to the model's default and goes on, raising nothing) ends the rollout as a fall
+    does, with the reason "simulation diverged".
+
     Parameters
     ----------
-    ctrl : ndarray, shape (n, nu), or Controls
-        The inputs of every step, or a function that computes those of a range of steps: it is
-        called for the next chunk while the current one is simulated (``mujoco.rollout``
-        releases the GIL), and never for chunks after a fall.
+    ctrl : ndarray, shape (n, nu), Controls or ComanReferences
+        The inputs of every step, or a function that computes those of a range of steps (called
+        for the next chunk while the current one is simulated, as ``mujoco.rollout`` releases
+        the GIL, and never for chunks after a fall), both open loop; or the ``coman``
+        controller's references, run closed loop.
     waist_plan_z : ndarray, shape (n,)
         Planned waist height, m (n is the number of steps).
 
@@ -161,33 +210,26 @@ def simulate_chunks(
     """
     m = cm.model
     n = waist_plan_z.shape[0]
-    controls = ctrl if callable(ctrl) else lambda start, stop: ctrl[start:stop]
     chunk = max(1, round(params.check_interval / m.opt.timestep))
     bounds = [(start, min(n, start + chunk)) for start in range(0, n, chunk)]
     data = mujoco.MjData(m)
-    state = state0
-    with ThreadPoolExecutor(max_workers=1) as physics:
-        next_ctrl = controls(*bounds[0])
-        for j, (start, stop) in enumerate(bounds):
-            running = physics.submit(rollout.rollout, m, data, state[None], next_ctrl[None])
-            if j + 1 < len(bounds):
-                next_ctrl = controls(*bounds[j + 1])
-            states, sensors = running.result()
-            states, sensors = states[0], sensors[0]
-            # state k is after step k; the sensors of step k were computed before it
-            before = np.vstack([state[None], states[:-1]])
-            qpos = before[:, cm.state_qpos : cm.state_qpos + m.nq]
-            fall = fall_check(qpos, before[:, 0], waist_plan_z[start:stop], params)
-            if fall is not None:
-                i, reason = fall
-                yield qpos[: i + 1], sensors[: i + 1], reason
-                return
-            yield qpos, sensors, None
-            state = states[-1]
+    if isinstance(ctrl, ComanReferences):
+        chunks = _closed_loop(cm, data, state0, ctrl, params, bounds)
+    else:
+        chunks = _open_loop(cm, data, state0, ctrl if callable(ctrl) else lambda start, stop: ctrl[start:stop], bounds)
+    bad_qacc = data.warning[mujoco.mjtWarning.mjWARN_BADQACC]
+    for (start, stop), (t, qpos, sensors) in zip(bounds, chunks):
+        fall = _diverged(t) if bad_qacc.number else fall_check(qpos, t, waist_plan_z[start:stop], params)
+        if fall is not None:
+            i, reason = fall
+            yield qpos[: i + 1], sensors[: i + 1], reason
+            return
+        yield qpos, sensors, None
 
 
 def simulate(
-    cm: ComanModel, state0: np.ndarray, ctrl: np.ndarray | Controls, waist_plan_z: np.ndarray, params: SimParams
+    cm: ComanModel, state0: np.ndarray, ctrl: np.ndarray | Controls | ComanReferences, waist_plan_z: np.ndarray,
+    params: SimParams
 ) -> tuple[np.ndarray, np.ndarray, str | None]:
     """Roll out ``ctrl`` in chunks (:func:`simulate_chunks`), stopping at the first chunk that
     ends in a fall.
@@ -231,6 +273,49 @@ def channels(cm: ComanModel, qpos: np.ndarray, sensordata: np.ndarray) -> dict[s
     }
 
 
+@dataclass(frozen=True)
+class Drive:
+    """How the selected controller drives a planned motion (:func:`prepare`).
+
+    Attributes
+    ----------
+    inputs : Controls or ComanReferences
+        For :func:`simulate_chunks`: the ``ideal`` controller's open-loop inputs, computed a
+        range of steps at a time, or the ``coman`` controller's references.
+    state0 : ndarray, shape (nstate,)
+        The initial state, at rest with the springs loaded as the controller's model predicts.
+    deflection : callable
+        ``deflection(k)``: the spring deflections that model predicts for the first k steps,
+        rad, shape (k, 4).
+    """
+
+    inputs: Controls | ComanReferences
+    state0: np.ndarray
+    deflection: Callable[[int], np.ndarray]
+
+
+def prepare(cm: ComanModel, waist: np.ndarray, joints: np.ndarray, contact: np.ndarray, zmp: np.ndarray,
+            params: SimParams) -> Drive:
+    """The :class:`Drive` of a planned motion on the simulation grid under ``params.controller``.
+
+    Parameters
+    ----------
+    waist : ndarray, shape (n, 3)
+        Planned waist origin, m.
+    joints : ndarray, shape (n, 12)
+        Planned link angles, rad.
+    contact : ndarray of bool, shape (n, 2)
+    zmp : ndarray, shape (n, 2)
+        Planned ZMP, m.
+    """
+    if params.controller is Controller.COMAN:
+        refs = coman_references(cm, waist, joints, contact, zmp, params)
+        return Drive(refs, initial_state(cm, refs.qpos0), lambda k: refs.deflection[:k])
+    ff = InverseDynamics(cm, waist, joints, contact, zmp, cm.timestep)
+    return Drive(lambda start, stop: drive_controls(cm, ff.reference(start, stop), params),
+                 initial_state(cm, ff.reference(0, 1).qpos[0]), lambda k: ff.reference(0, k).deflection)
+
+
 class MujocoExecutor:
     """Executes gait patterns on the MuJoCo COMAN model (one rollout per :meth:`run`)."""
 
@@ -245,12 +330,10 @@ class MujocoExecutor:
         wall0 = time.perf_counter()
         cm, p = self.model, self.params
         plan = _on_sim_grid(pattern, cm.timestep)
-        ff = InverseDynamics(cm, plan.waist, plan.joints, plan.contact, plan.zmp, cm.timestep)
-        qpos, sensors, reason = simulate(cm, initial_state(cm, ff.reference(0, 1).qpos[0]),
-                                         lambda start, stop: drive_controls(cm, ff.reference(start, stop), p),
-                                         plan.waist[:, 2], p)
-        deflection = ff.reference(0, qpos.shape[0]).deflection  # of the simulated steps
+        drive = prepare(cm, plan.waist, plan.joints, plan.contact, plan.zmp, p)
+        qpos, sensors, reason = simulate(cm, drive.state0, drive.inputs, plan.waist[:, 2], p)
         return measure(pattern, channels(cm, qpos, sensors), step=cm.timestep, energy_variant=p.energy_variant,
-                       deflection_planned=deflection[::plan.ratio], reason=reason,
-                       wall_s=time.perf_counter() - wall0, execution={"timestep_s": cm.timestep},
+                       deflection_planned=drive.deflection(qpos.shape[0])[::plan.ratio], reason=reason,
+                       wall_s=time.perf_counter() - wall0,
+                       execution={"timestep_s": cm.timestep, "controller": p.controller.value},
                        spring_stiffness=cm.spring_stiffness)

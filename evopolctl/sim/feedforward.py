@@ -187,6 +187,21 @@ class InverseDynamics:
         self._qfrc = np.empty((n, m.nv))  # joint torques of the planned motion, rows [0, _solved) final
         self._solved = 0
 
+    @property
+    def rigid_qpos(self) -> np.ndarray:
+        """The planned configurations with the springs undeflected, shape (n, nq)."""
+        return self._rigid_qpos
+
+    @property
+    def shares(self) -> np.ndarray:
+        """(left, right) share of the ground reaction per sample, shape (n, 2) (:func:`load_shares`)."""
+        return self._shares
+
+    @property
+    def soles(self) -> np.ndarray:
+        """World positions of the (left, right) sole points per sample, m, shape (n, 2, 3)."""
+        return self._soles
+
     def _solve(self, stop: int) -> None:
         """Joint torques (contact loads taken off) of the samples up to ``stop``."""
         a, b = self._solved, stop

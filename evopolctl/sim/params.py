@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
+from enum import Enum
 from pathlib import Path
+from typing import Literal
 
 from pydantic import BaseModel, Field, model_validator
 
@@ -11,6 +13,13 @@ from evopolctl.errors import ConfigError
 from evopolctl.gait.body import MassModel, mass_model
 from evopolctl.gait.params import GaitParams, check_rollout_memory
 from evopolctl.tables import PARAMS_CONFIG, find_table, read_toml, validate
+
+
+class Controller(str, Enum):
+    """Which controller drives the model (``[task.sim] controller``)."""
+
+    IDEAL = "ideal"  # the plant's exact inverse dynamics and spring deflections, open loop
+    COMAN = "coman"  # what a real COMAN can run: evopolctl.sim.controller
 
 
 #: Largest spring_stiffness * timestep^2, N m s^2/rad: an undamped SEA spring on the foot (about
@@ -37,9 +46,19 @@ class SimParams(BaseModel):
     joint_damping: float = Field(0.0, ge=0, le=100.0, description="Viscous friction on every joint, link side, Nm s/rad (not measured on COMAN: 0 by default).")
     payload_mass: float = Field(0.0, ge=0, le=20.0, description="A load fixed on the waist, kg, shaped as the URDF's torso (the full COMAN's upper body weighs 7.66 kg); the gait plans the CoM with it. 0: none.")
     payload_height: float = Field(0.2, ge=0, le=0.6, description="Height of the payload's CoM above the waist origin (the hip pitch axes), m.")
-    friction_compensation: bool = Field(True, description="The controller adds the modelled Coulomb friction (the joint_friction values) to each drive's torque feed-forward, in the direction of the planned motor speed (smoothed over 0.02 rad/s).")
-    spring_feedforward: bool = Field(True, description="Motor reference = link reference + tau / k on SEA joints.")
-    torque_feedforward: bool = Field(True, description="Feed the inverse-dynamics joint torque to the drives.")
+    controller: Controller = Field(Controller.IDEAL, strict=False, description="ideal: the plant's exact inverse dynamics and spring deflections fed open loop (the springs cannot act); coman: what a real COMAN can run, a joint servo on the link reference, torque feed-forward from a nominal model, and a balance stabilizer on the IMU, encoders and foot sensors (docs/coman-model.md).")
+    friction_compensation: bool = Field(True, description="The controller adds the modelled Coulomb friction (the joint_friction values) to each drive's torque feed-forward, in the direction of the motor speed (smoothed over 0.02 rad/s): the planned speed under controller = ideal, the measured speed under coman.")
+    spring_feedforward: bool = Field(True, description="controller = ideal only: motor reference = link reference + tau / k on SEA joints (under coman, spring_compensation decides).")
+    torque_feedforward: bool = Field(True, description="Feed the inverse-dynamics joint torque to the drives (under coman: of the nominal model).")
+    controller_rate: float = Field(200.0, ge=50.0, le=1000.0, description="controller = coman: rate of the balance stabilizer and of the torque feed-forward, Hz (the joint servos run every step).")
+    controller_model_error: float = Field(0.05, ge=-0.5, le=0.5, description="controller = coman: the nominal model's bodies weigh 1 + this times the plant's (masses and inertias; the CoMs stay), so the torque feed-forward is off by this fraction.")
+    spring_compensation: Literal["off", "measured"] = Field("off", description="controller = coman: off, the SEA motor reference is the link reference and the springs deflect under load; measured, the measured deflection (torque sensor / k), low-passed at spring_compensation_hz, is subtracted (stable only while kp is below about the spring's stiffness).")
+    spring_compensation_hz: float = Field(5.0, gt=0.0, le=100.0, description="controller = coman, spring_compensation = measured: cut-off of the first-order low-pass on the measured deflection, Hz.")
+    spring_compensation_gain: float = Field(1.0, ge=0.0, le=1.0, description="controller = coman, spring_compensation = measured: share of the measured deflection subtracted (1: all of it).")
+    dcm_gain: float = Field(400.0, ge=0.0, le=20000.0, description="controller = coman: virtual horizontal force on the CoM per metre of divergent-component (DCM) error, N/m.")
+    com_damping: float = Field(40.0, ge=0.0, le=5000.0, description="controller = coman: virtual horizontal force on the CoM per m/s of CoM rate error, N s/m.")
+    attitude_gain: float = Field(60.0, ge=0.0, le=2000.0, description="controller = coman: virtual moment on the waist per rad of trunk roll or pitch, Nm/rad.")
+    attitude_damping: float = Field(6.0, ge=0.0, le=200.0, description="controller = coman: virtual moment on the waist per rad/s of trunk roll or pitch rate, Nm s/rad.")
     fall_height_drop: float = Field(
         0.08, gt=0, description="Fall when the waist is this far below its planned height, m."
     )

@@ -1,6 +1,7 @@
 """Bad input: a clear message naming what is wrong, exit code 2, and no partial run left."""
 
 import sqlite3
+from pathlib import Path
 
 import pytest
 
@@ -137,3 +138,19 @@ def test_compare_again_keeps_a_finished_group_and_refuses_another_file_for_it(ru
     code, _, err = run_cli("compare", str(small_function), "--seeds", "1", "--workers", "2", "--address", "x",
                            "--group", "H", "--db", db)
     assert code == 2 and "--address" in err and len(RolloutStore(db).list_runs()) == 1
+
+
+@pytest.mark.slow
+def test_resume_under_another_controller_refuses_naming_both(run_cli, tmp_path, db):
+    """A run is learned under one controller: every rollout records the one that ran it."""
+    exp = tmp_path / "walking.toml"
+    exp.write_text((Path(__file__).resolve().parents[2] / "runs" / "walking-short.toml").read_text())
+    assert run_cli("learn", str(exp), "--db", db, "--rollouts", "2")[0] == 0
+    store = RolloutStore(db)
+    assert [r.metrics["execution"]["controller"] for r in store.rollouts(1)] == ["ideal", "ideal"]
+    exp.write_text(exp.read_text().replace('energy_variant = "no_regeneration"',
+                                           'energy_variant = "no_regeneration"\ncontroller = "coman"'))
+    code, _, err = run_cli("resume", "1", "--db", db)
+    assert code == 2
+    assert "controller = 'ideal'" in err and "'coman'" in err
+    assert store.get_run(1).n_rollouts == 2

@@ -1,15 +1,17 @@
 """The emulator: the bridge (:mod:`evopolctl.robot.bridge.server`) backed by the MuJoCo model of COMAN.
 
 :class:`MujocoPlant` runs an uploaded pattern exactly as
-:class:`~evopolctl.sim.executor.MujocoExecutor` does (the same feed-forward, drive controls,
-initial state and chunked ``mujoco.rollout`` with fall checks, on the same compiled physics), so
-the telemetry it streams is bit for bit what the simulation executor measures: the channels
-come from the same :func:`evopolctl.sim.executor.channels`.
+:class:`~evopolctl.sim.executor.MujocoExecutor` does, under the same controller (``[sim]
+controller``: :func:`evopolctl.sim.executor.prepare`, chunked simulation with fall and
+divergence checks, on the same compiled physics), so the telemetry it streams is bit for bit
+what the simulation executor measures: the channels come from the same
+:func:`evopolctl.sim.executor.channels`.
 
 The control period is the model's timestep (1 kHz by default). At ARM the plant computes the
-feed-forward (inverse dynamics of the planned motion); at START it simulates and streams:
-each chunk of :func:`evopolctl.sim.executor.simulate_chunks` (``check_interval`` s) is handed
-to the bridge as soon as it is simulated, as a real controller fills its telemetry buffer.
+controller's references (the feed-forward of the planned motion); at START it simulates and
+streams: each chunk of :func:`evopolctl.sim.executor.simulate_chunks` (``check_interval`` s)
+is handed to the bridge as soon as it is simulated, as a real controller fills its telemetry
+buffer.
 """
 
 from __future__ import annotations
@@ -23,8 +25,8 @@ import evopolctl
 from evopolctl.coman import DRIVE, SEA_DEFLECTION_LIMIT, GRAVITY, joint_limit_arrays
 from evopolctl.robot.bridge.plant import End, Frames
 from evopolctl.robot.protocol import ReadingRange, Upload
-from evopolctl.sim.executor import channels, drive_controls, initial_state, simulate_chunks
-from evopolctl.sim.feedforward import inverse_dynamics
+from evopolctl.sim.controller import ComanReferences
+from evopolctl.sim.executor import channels, prepare, simulate_chunks
 from evopolctl.sim.model import load_model
 from evopolctl.sim.params import SimParams
 
@@ -54,7 +56,7 @@ class MujocoPlant:
         self.model = load_model(p)
         self.control_period = self.model.timestep
         self.name = f"evopolctl {evopolctl.__version__} MuJoCo emulator of COMAN ({1 / self.control_period:g} Hz)"
-        self._armed: tuple[bytes, np.ndarray, np.ndarray] | None = None
+        self._armed: tuple[bytes, np.ndarray | ComanReferences, np.ndarray] | None = None
 
     def reading_ranges(self) -> list[ReadingRange]:
         lo, hi = joint_limit_arrays()
@@ -73,10 +75,11 @@ class MujocoPlant:
         ]
 
     def arm(self, upload: Upload) -> None:
-        """Compute the feed-forward and the initial state of ``upload`` (its dt is the control period)."""
-        cm, p = self.model, self.params
-        ref = inverse_dynamics(cm, upload.waist, upload.joints, upload.contact, upload.zmp, upload.dt)
-        self._armed = (upload.digest, drive_controls(cm, ref, p), initial_state(cm, ref.qpos[0]))
+        """Compute the references of ``upload`` under the plant's controller and its initial state
+        (the upload's dt is the control period)."""
+        drive = prepare(self.model, upload.waist, upload.joints, upload.contact, upload.zmp, self.params)
+        inputs = drive.inputs if isinstance(drive.inputs, ComanReferences) else drive.inputs(0, upload.n)
+        self._armed = (upload.digest, inputs, drive.state0)
 
     def stream(self, upload: Upload, stop: threading.Event) -> Iterator[Frames | End]:
         """Simulate the armed ``upload`` and yield each chunk of frames as soon as it is simulated."""

@@ -1,0 +1,269 @@
+"""The ``coman`` controller: what a real COMAN's controller can know and do.
+
+The ``ideal`` controller (:func:`evopolctl.sim.executor.drive_controls` on the plant's own
+inverse dynamics) feeds the drives the plant's exact torques and spring deflections, open loop,
+so the links follow the plan whatever the springs do. This one closes the loop on what the
+robot measures, as a real COMAN's would (docs/coman-model.md, "The coman controller"):
+
+- **Joint servo** (the joint boards, every simulation step): the dcmotor's PD in rotor space on a
+  motor-side reference. On the SEA joints that reference is the link reference itself
+  (``spring_compensation = "off"``: the springs deflect under load as they will), or the link
+  reference minus the *measured* deflection (the joint torque sensor over the stiffness),
+  low-passed at ``spring_compensation_hz`` (``"measured"``).
+- **Torque feed-forward** from a *nominal* model (:func:`nominal_model`): the inverse dynamics
+  of the plan on a copy of the model whose bodies' masses and inertias are scaled by
+  ``1 + controller_model_error``, computed at the controller's rate and interpolated.
+- **Friction compensation** from the *measured* motor speed (the Coulomb values of the joints,
+  through a tanh over :data:`FRICTION_SPEED`), or off.
+- **Balance stabilizer** at ``controller_rate`` Hz (the robot's control PC), from the pelvis
+  IMU, the encoders and the feet's force sensors: the CoM relative to the supporting soles (what
+  leg odometry gives from the encoders and the IMU's attitude) and its rate are compared with
+  the plan's; the error's divergent component ``xi = e + e' / omega`` (the DCM of the linear
+  inverted pendulum) is fed back as a horizontal virtual force on the CoM, and the trunk's roll
+  and pitch as a virtual moment on the waist. The supporting legs realise both through their
+  Jacobians transposed, ``tau = -J^T w``, shared between the feet as the plan shares the load.
+  This is the DCM feedback of Kajita et al. (2010) and Englsberger et al. (2015) realised as a
+  virtual model (Pratt et al., 2001) on the joint torques instead of a moved waist reference.
+
+MuJoCo is stepped one step at a time (``mj_step``); the loop's own work runs once a controller
+period, so its cost is the step's plus a few microseconds (benchmarks/bench_speed.py).
+"""
+
+from __future__ import annotations
+
+import copy
+import math
+from dataclasses import dataclass
+from typing import TYPE_CHECKING
+
+import mujoco
+import numpy as np
+
+from evopolctl.coman import DRIVE, GRAVITY, Side, coulomb_friction
+from evopolctl.sim import mjcf
+from evopolctl.sim.feedforward import InverseDynamics
+from evopolctl.sim.model import ComanModel, index_model
+
+if TYPE_CHECKING:
+    from evopolctl.sim.params import SimParams
+
+#: Least motor speed over which measured-speed friction compensation reaches its full value, rad/s.
+FRICTION_SPEED = 0.02
+#: Largest share of the servo's damping kd that the friction compensation's slope at zero speed
+#: may take back: a tanh over speed band b adds coulomb / b of negative damping there, and at
+#: COMAN's 2 Nm over 0.02 rad/s (100 Nm s/rad against kd = 10) the joints chatter.
+FRICTION_DAMPING_SHARE = 0.5
+#: Cut-off of the low-pass on the CoM's measured rate (a difference of leg odometry), Hz.
+RATE_FILTER_HZ = 20.0
+#: Least CoM height above the supporting soles that the pendulum's omega is computed for, m.
+MIN_PENDULUM_HEIGHT = 0.05
+
+
+def nominal_model(cm: ComanModel, model_error: float) -> ComanModel:
+    """The controller's model of the robot: ``cm`` with every body's mass and rotational inertia
+    scaled by ``1 + model_error``.
+
+    Each link's centre of mass stays where it is, so the whole-body CoM the planner places is the
+    same; the torques of gravity and inertia are off by the fraction ``model_error``.
+    """
+    if model_error == 0.0:
+        return cm
+    m = copy.copy(cm.model)
+    for array in (m.body_mass, m.body_subtreemass, m.body_inertia):  # subtreemass: a compiled sum of the masses
+        array[1:] *= 1.0 + model_error
+    return index_model(m)
+
+
+@dataclass(frozen=True)
+class ComanReferences:
+    """What the controller computes before it moves (the bridge's ARM): open-loop inputs per
+    step and the plan's balance references per controller period.
+
+    Attributes
+    ----------
+    ctrl : ndarray, shape (n, nu)
+        dcmotor inputs of every step before feedback: rotor angle and speed of the link
+        reference, the nominal model's torque (interpolated), rotor space.
+    tick : int
+        Simulation steps per controller period.
+    com_rel, com_rel_rate : ndarray, shape (m, 3)
+        Planned CoM relative to the load-weighted supporting sole point, m, and its rate, m/s,
+        at each controller period (m = ceil(n / tick)).
+    shares : ndarray, shape (m, 2)
+        Planned (left, right) share of the load.
+    omega : ndarray, shape (m,)
+        sqrt(g / h) of the planned CoM height h above the supporting soles, 1/s.
+    deflection : ndarray, shape (n, 4)
+        The spring deflections the nominal model predicts, rad (for the rollout's metrics).
+    qpos0 : ndarray, shape (nq,)
+        The initial configuration, the springs loaded as the nominal model predicts.
+    """
+
+    ctrl: np.ndarray
+    tick: int
+    com_rel: np.ndarray
+    com_rel_rate: np.ndarray
+    shares: np.ndarray
+    omega: np.ndarray
+    deflection: np.ndarray
+    qpos0: np.ndarray
+
+
+def coman_references(cm: ComanModel, waist: np.ndarray, links: np.ndarray, contact: np.ndarray, zmp: np.ndarray,
+                     params: SimParams) -> ComanReferences:
+    """The :class:`ComanReferences` of a planned motion on the simulation grid.
+
+    Parameters
+    ----------
+    cm : ComanModel
+        The plant (only its layout and step are used; the numbers come from the nominal model).
+    waist : ndarray, shape (n, 3)
+        Planned waist origin, m, every simulation step.
+    links : ndarray, shape (n, 12)
+        Planned link angles, rad.
+    contact : ndarray of bool, shape (n, 2)
+    zmp : ndarray, shape (n, 2)
+        Planned ZMP, m.
+    params : SimParams
+        ``controller_rate``, ``controller_model_error``, ``torque_feedforward``.
+    """
+    nominal = nominal_model(cm, params.controller_model_error)
+    dt = cm.timestep
+    n = links.shape[0]
+    tick = max(1, round(1.0 / (params.controller_rate * dt)))
+    rows = np.arange(0, n, tick)
+    ff = InverseDynamics(nominal, waist[rows], links[rows], contact[rows], zmp[rows], tick * dt)
+    ref = ff.reference(0, rows.size)
+    t, t_tick = np.arange(n) * dt, rows * dt
+
+    def on_steps(x: np.ndarray) -> np.ndarray:
+        return np.column_stack([np.interp(t, t_tick, c) for c in x.T])
+
+    n_gear = DRIVE.gear_ratio
+    ctrl = np.zeros((n, cm.model.nu))
+    ctrl[:, cm.ctrl_pos] = n_gear * links
+    ctrl[:, cm.ctrl_vel] = n_gear * np.gradient(links, dt, axis=0)
+    if params.torque_feedforward:
+        ctrl[:, cm.ctrl_ff] = on_steps(ref.motor_torque) / n_gear
+    com = _com(nominal, ff.rigid_qpos)
+    support = np.einsum("mk,mkj->mj", ff.shares, ff.soles)
+    com_rel = com - support
+    return ComanReferences(
+        ctrl=ctrl, tick=tick, com_rel=com_rel, com_rel_rate=np.gradient(com_rel, tick * dt, axis=0),
+        shares=ff.shares, omega=np.sqrt(GRAVITY / np.maximum(com_rel[:, 2], MIN_PENDULUM_HEIGHT)),
+        deflection=on_steps(ref.deflection), qpos0=ref.qpos[0])
+
+
+def _com(cm: ComanModel, qpos: np.ndarray) -> np.ndarray:
+    """Whole-body CoM of each configuration, m, shape (n, 3)."""
+    m = cm.inverse_model
+    d = mujoco.MjData(m)
+    out = np.empty((qpos.shape[0], 3))
+    d_qpos, d_com = d.qpos, d.subtree_com  # views, taken once
+    for i in range(qpos.shape[0]):
+        d_qpos[:] = qpos[i]
+        mujoco.mj_kinematics(m, d)
+        mujoco.mj_comPos(m, d)
+        out[i] = d_com[1]
+    return out
+
+
+class ComanLoop:
+    """The closed loop of one rollout over one ``MjData``: :meth:`advance` steps it.
+
+    Parameters
+    ----------
+    cm : ComanModel
+        The plant.
+    refs : ComanReferences
+    params : SimParams
+        The stabilizer's gains and the compensations.
+    data : mujoco.MjData
+        Of ``cm.model``, in the rollout's initial state.
+    """
+
+    def __init__(self, cm: ComanModel, refs: ComanReferences, params: SimParams, data: mujoco.MjData):
+        m = cm.model
+        self.cm, self.refs, self.p, self.d = cm, refs, params, data
+        self._period = refs.tick * m.opt.timestep
+        self._sites = [mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_SITE, mjcf.sole_site(s)) for s in (Side.LEFT, Side.RIGHT)]
+        self._feet = [mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, mjcf.foot_body(s)) for s in (Side.LEFT, Side.RIGHT)]
+        jacs = [np.zeros((6, m.nv)), np.zeros((6, m.nv))]
+        self._jac = [(jac, jac[:3], jac[3:]) for jac in jacs]  # per foot: translation rows, rotation rows
+        self._motor_dof, self._ctrl_ff = cm.motor_dof, cm.ctrl_ff
+        self._spring_qpos, self._sea_ctrl_pos = cm.spring_qpos[cm.sea], cm.ctrl_pos[cm.sea]
+        self._wrench = np.zeros(6)
+        self._correction = np.zeros(m.nu)
+        self._coulomb = coulomb_friction()  # joint side, Nm
+        self._friction_band = np.maximum(FRICTION_SPEED, self._coulomb / (FRICTION_DAMPING_SHARE * max(params.kd, 1e-9)))
+        self._rate_alpha = 1.0 - math.exp(-2.0 * math.pi * RATE_FILTER_HZ * self._period)
+        self._rate: np.ndarray | None = None
+        hz = params.spring_compensation_hz if params.spring_compensation == "measured" else None
+        self._alpha = None if hz is None else 1.0 - math.exp(-2.0 * math.pi * hz * self._period)
+        self._deflection = np.zeros(int(cm.sea.sum()))
+        self._previous: np.ndarray | None = None
+        # views into the data, taken once (each attribute read makes a new one)
+        self._qpos, self._qvel, self._ctrl, self._sensors = data.qpos, data.qvel, data.ctrl, data.sensordata
+        self._site_xpos, self._com = data.site_xpos, data.subtree_com
+
+    def _update(self, j: int) -> None:
+        """New corrections from the sensors, at controller period ``j``."""
+        p, refs, c, n_gear = self.p, self.refs, self._correction, DRIVE.gear_ratio
+        qpos, qvel = self._qpos, self._qvel
+        c[:] = 0.0
+        if self._alpha is not None:
+            self._deflection += self._alpha * (qpos[self._spring_qpos] - self._deflection)
+            c[self._sea_ctrl_pos] = -n_gear * self.p.spring_compensation_gain * self._deflection
+        a_left, a_right = refs.shares[j]
+        com = self._com[1]
+        rel = com - a_left * self._site_xpos[self._sites[0]] - a_right * self._site_xpos[self._sites[1]]
+        if self._previous is None:
+            self._rate = refs.com_rel_rate[j].copy()
+        else:
+            self._rate += self._rate_alpha * ((rel - self._previous) / self._period - self._rate)
+        self._previous = rel
+        rate_error = self._rate - refs.com_rel_rate[j]
+        dcm_error = rel - refs.com_rel[j] + rate_error / refs.omega[j]
+        w = self._wrench
+        w[0:2] = -p.dcm_gain * dcm_error[0:2] - p.com_damping * rate_error[0:2]
+        qw, qx, qy, qz = qpos[3:7]
+        roll = math.atan2(2.0 * (qw * qx + qy * qz), 1.0 - 2.0 * (qx * qx + qy * qy))
+        pitch = math.asin(max(-1.0, min(1.0, 2.0 * (qw * qy - qz * qx))))
+        w[3] = -p.attitude_gain * roll - p.attitude_damping * qvel[3]
+        w[4] = -p.attitude_gain * pitch - p.attitude_damping * qvel[4]
+        tau = None
+        for share, foot, (jac, jac_p, jac_r) in zip((a_left, a_right), self._feet, self._jac):
+            if share > 0.0:
+                # at the CoM, as a point of the foot: the waist's motion there relative to a
+                # standing foot is minus the foot's relative to the waist
+                mujoco.mj_jac(self.cm.model, self.d, jac_p, jac_r, com, foot)
+                t = w @ jac
+                tau = share * t if tau is None else tau + share * t
+        # virtual work: w on the body at the CoM takes the leg torques -J^T w
+        drive = -tau[self._motor_dof]
+        if p.friction_compensation:
+            drive += self._coulomb * np.tanh(qvel[self._motor_dof] / self._friction_band)
+        c[self._ctrl_ff] = drive / n_gear
+
+    def advance(self, start: int, stop: int, t_out: np.ndarray, qpos_out: np.ndarray, sensors_out: np.ndarray) -> None:
+        """Simulate steps ``start`` to ``stop`` (excluded) under the loop.
+
+        Parameters
+        ----------
+        t_out : ndarray, shape (stop - start,)
+            Filled with the simulation time at the start of each step, s.
+        qpos_out : ndarray, shape (stop - start, nq)
+            Filled with the configuration at the start of each step.
+        sensors_out : ndarray, shape (stop - start, nsensordata)
+            Filled with each step's sensors (computed at its start, like ``qpos``).
+        """
+        m, d, ctrl, tick = self.cm.model, self.d, self.refs.ctrl, self.refs.tick
+        d_qpos, d_ctrl, d_sensors, correction = self._qpos, self._ctrl, self._sensors, self._correction
+        for k in range(start, stop):
+            if k % tick == 0:
+                self._update(k // tick)
+            np.add(ctrl[k], correction, out=d_ctrl)
+            t_out[k - start] = d.time
+            qpos_out[k - start] = d_qpos
+            mujoco.mj_step(m, d)
+            sensors_out[k - start] = d_sensors
