@@ -156,6 +156,7 @@ class WalkingTaskParams(_Strict):
     failure_reward: float = Field(1e-30, gt=0.0, lt=1e-6, description="Reward of a failed rollout (positive: PoWER needs it; far below any walking gait's).")
     deflection_limit_deg: float = Field(11.25, gt=0.0, description="A rollout whose spring deflection reaches this has failed, deg (COMAN's mechanical limit).")
     zmp_inside_min: float = Field(0.98, ge=0.0, le=1.0, description="A rollout whose measured ZMP is inside the support polygon for less than this share of the supported samples has failed.")
+    zmp_polygon: Literal["planned", "measured"] = Field("planned", description="The support polygon of the ZMP rule: of the planned footholds, or of the feet where leg odometry (encoders and IMU) puts them (a compliant robot's feet land off their plan: docs/coman-model.md).")
     trace_step: float = Field(0.01, gt=0.0, le=0.1, description="Sample step of the traces stored per rollout, s (a whole multiple of gait.dt).")
     gait: GaitParams = Field(default_factory=GaitParams, description="The walking pattern (`[task.gait]`).")
     sim: SimParams = Field(default_factory=SimParams, description="The MuJoCo executor (`[task.sim]`).")

@@ -193,15 +193,25 @@ def planned_traces(pattern: GaitPattern, n: int) -> dict[str, np.ndarray]:
     }
 
 
-def zmp_inside_fraction(pattern: GaitPattern, zmp: np.ndarray, n: int) -> float:
+def zmp_inside_fraction(pattern: GaitPattern, zmp: np.ndarray, n: int,
+                        soles: np.ndarray | None = None) -> float:
     """Fraction of the first ``n`` supported samples (single and double support) whose
-    measured ZMP, shape (n, 2), is in the support polygon."""
+    measured ZMP, shape (n, 2), is in the support polygon: of the planned footholds, or with
+    ``soles`` (shape (n, 2, 3): the measured (left, right) sole points) of the feet where they are."""
     supported = pattern.contact[:n].any(axis=1)
-    inside = np.zeros(pattern.n, dtype=bool)
-    pts = np.full((pattern.n, 2), np.nan)
-    pts[:n] = zmp
-    ok = np.isfinite(pts).all(axis=1)
-    inside[ok] = pattern.zmp_inside(np.where(ok[:, None], pts, 0.0))[ok]
+    ok = np.isfinite(zmp).all(axis=1)
+    if soles is None:
+        inside = np.zeros(pattern.n, dtype=bool)
+        pts = np.full((pattern.n, 2), np.nan)
+        pts[:n] = zmp
+        ok = np.isfinite(pts).all(axis=1)
+        inside[ok] = pattern.zmp_inside(np.where(ok[:, None], pts, 0.0))[ok]
+    else:
+        from evopolctl.gait.pattern import inside_support  # scipy's, kept out of the module's import
+
+        centre = np.array([pattern.foot_center_x, 0.0])
+        inside = ok & inside_support(np.where(ok[:, None], zmp, 0.0), soles[:, 0, :2] + centre,
+                                     soles[:, 1, :2] + centre, pattern.contact[:n], pattern.foot_size)
     return float(inside[:n][supported].mean()) if supported.any() else 0.0
 
 
@@ -224,9 +234,9 @@ def spring_energy(deflection: np.ndarray, stiffness: float, mask: np.ndarray) ->
     return float(rise[np.asarray(mask, dtype=bool)[1:]].sum())
 
 
-def support_points(link_angle: np.ndarray, base_pos: np.ndarray, quat: np.ndarray, contact: np.ndarray) -> np.ndarray:
-    """Mean sole point of the feet in (planned) contact, by leg odometry from the measured
-    waist pose and link angles, m, shape (n, 3); for the plan pass its waist and joints.
+def sole_points(link_angle: np.ndarray, base_pos: np.ndarray, quat: np.ndarray | None) -> np.ndarray:
+    """The (left, right) sole points by leg odometry from the waist pose and link angles, m,
+    shape (n, 2, 3); for the plan pass its waist and joints.
 
     Parameters
     ----------
@@ -234,13 +244,23 @@ def support_points(link_angle: np.ndarray, base_pos: np.ndarray, quat: np.ndarra
     base_pos : ndarray, shape (n, 3)
     quat : ndarray, shape (n, 4) or None
         Waist orientation (w, x, y, z); None: upright.
-    contact : ndarray of bool, shape (n, 2)
     """
     from evopolctl.gait.ik import fk  # numpy only; kept out of the module's import for light readers
 
     rot = None if quat is None else quat_to_matrix(quat)
-    soles = np.stack([fk(link_angle[:, 6 * i:6 * i + 6], side, base_pos, rot).sole
-                      for i, side in enumerate((Side.LEFT, Side.RIGHT))], axis=1)
+    return np.stack([fk(link_angle[:, 6 * i:6 * i + 6], side, base_pos, rot).sole
+                     for i, side in enumerate((Side.LEFT, Side.RIGHT))], axis=1)
+
+
+def support_points(soles: np.ndarray, contact: np.ndarray) -> np.ndarray:
+    """Mean sole point of the feet in (planned) contact, m, shape (n, 3).
+
+    Parameters
+    ----------
+    soles : ndarray, shape (n, 2, 3)
+        (left, right) sole points (:func:`sole_points`).
+    contact : ndarray of bool, shape (n, 2)
+    """
     w = np.asarray(contact, dtype=float)
     return (soles * w[..., None]).sum(axis=1) / np.maximum(w.sum(axis=1), 1.0)[:, None]
 
@@ -327,13 +347,15 @@ def measure(pattern: GaitPattern, channels: Mapping[str, np.ndarray], *, step: f
     }
     complete = reason is None
     peak = np.rad2deg(np.abs(deflection).max(axis=0))
-    spring = offsets = None
+    spring = offsets = on_feet = None
     if complete:  # of a whole walk only, as its energy (leg odometry over every sample is not free)
         full_deflection = channels["link_angle"][:, _SEA_COLUMNS] - channels["motor_angle"][:, _SEA_COLUMNS]
         spring = spring_energy(full_deflection, spring_stiffness, measured_full) / max(n_cycles, 1)
-        support = support_points(link, traces["waist_pos"], quat, traces["contact"])
-        support_planned = support_points(pattern.joints[:n], pattern.waist[:n], None, traces["contact"])
+        soles = sole_points(link, traces["waist_pos"], quat)
+        support = support_points(soles, traces["contact"])
+        support_planned = support_points(sole_points(pattern.joints[:n], pattern.waist[:n], None), traces["contact"])
         offsets = com_offsets(traces["com"], traces["com_planned"], support, support_planned, traces["measured"])
+        on_feet = zmp_inside_fraction(pattern, traces["zmp_measured"], n, soles)
     metrics: dict[str, Any] = {
         "fell": not complete,
         "reason": reason,
@@ -347,6 +369,7 @@ def measure(pattern: GaitPattern, channels: Mapping[str, np.ndarray], *, step: f
         "max_deflection_deg": float(peak.max()),
         "max_deflection_by_joint_deg": dict(zip(SEA_JOINTS, peak.tolist())),
         "zmp_inside_fraction": zmp_inside_fraction(pattern, traces["zmp_measured"], n),
+        "zmp_inside_fraction_measured_feet": on_feet,
         "distance_walked": float(traces["com"][-1, 0] - traces["com"][0, 0]),
         "distance_planned": float(pattern.com[-1, 0] - pattern.com[0, 0]),
         "max_tilt_deg": float(np.rad2deg(tilt(quat).max())),

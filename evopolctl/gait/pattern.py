@@ -17,6 +17,46 @@ from evopolctl.gait.zmp import solve_com
 from evopolctl.policy import SplinePolicy
 
 
+def inside_support(points: np.ndarray, left: np.ndarray, right: np.ndarray, contact: np.ndarray,
+                   foot_size: np.ndarray, tol: float = 1e-9) -> np.ndarray:
+    """Whether each sample's point lies in the support polygon of soles centred at ``left`` and
+    ``right`` (axis-aligned rectangles of ``foot_size``).
+
+    The polygon is the stance sole in single support and the convex hull of both soles in
+    double support. The hull of two equal axis-aligned rectangles centred at a and b is the
+    rectangle swept along the segment ab, so p is inside iff some s in [0, 1] puts p within
+    the half sizes of a + s (b - a) on both axes: an interval intersection, vectorised.
+
+    Parameters
+    ----------
+    points, left, right : array, shape (n, 2)
+        One point per sample, and the (left, right) sole centres, m.
+    contact : bool array, shape (n, 2)
+        Which soles support; a sample with none is outside.
+    foot_size : array, shape (2,)
+        Sole length and width, m.
+    tol : float
+        Points this close outside the boundary count as inside, m.
+
+    Returns
+    -------
+    inside : bool array, shape (n,)
+    """
+    p = np.asarray(points, dtype=float)
+    a = np.where(contact[:, :1], left, right)
+    b = np.where(contact[:, 1:], right, left)
+    d = b - a
+    half = foot_size / 2 + tol
+    lo_off, hi_off = p - a - half, p - a + half  # s * d must lie in [lo_off, hi_off]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        s1, s2 = lo_off / d, hi_off / d
+    s_lo = np.where(d == 0, np.where((lo_off <= 0) & (hi_off >= 0), 0.0, np.inf), np.minimum(s1, s2))
+    s_hi = np.where(d == 0, np.where((lo_off <= 0) & (hi_off >= 0), 1.0, -np.inf), np.maximum(s1, s2))
+    lo = np.maximum(s_lo.max(axis=1), 0.0)
+    hi = np.minimum(s_hi.min(axis=1), 1.0)
+    return (lo <= hi) & contact.any(axis=1)
+
+
 @dataclass(frozen=True, eq=False)
 class GaitPattern:
     """A planned gait, n samples at a fixed step. World frame: x forward, y left, z up, metres.
@@ -64,12 +104,8 @@ class GaitPattern:
         return self.foot_left[:, :2] + off, self.foot_right[:, :2] + off
 
     def zmp_inside(self, points: np.ndarray, tol: float = 1e-9) -> np.ndarray:
-        """Whether each sample's point lies in that sample's support polygon.
-
-        The polygon is the stance sole in single support and the convex hull of both soles in
-        double support. The hull of two equal axis-aligned rectangles centred at a and b is the
-        rectangle swept along the segment ab, so p is inside iff some s in [0, 1] puts p within
-        the half sizes of a + s (b - a) on both axes: an interval intersection, vectorised.
+        """Whether each sample's point lies in that sample's planned support polygon
+        (:func:`inside_support` of the planned footholds).
 
         Parameters
         ----------
@@ -82,20 +118,7 @@ class GaitPattern:
         -------
         inside : bool array, shape (n,)
         """
-        p = np.asarray(points, dtype=float)
-        left, right = self._foot_centres()
-        a = np.where(self.contact[:, :1], left, right)
-        b = np.where(self.contact[:, 1:], right, left)
-        d = b - a
-        half = self.foot_size / 2 + tol
-        lo_off, hi_off = p - a - half, p - a + half  # s * d must lie in [lo_off, hi_off]
-        with np.errstate(divide="ignore", invalid="ignore"):
-            s1, s2 = lo_off / d, hi_off / d
-        s_lo = np.where(d == 0, np.where((lo_off <= 0) & (hi_off >= 0), 0.0, np.inf), np.minimum(s1, s2))
-        s_hi = np.where(d == 0, np.where((lo_off <= 0) & (hi_off >= 0), 1.0, -np.inf), np.maximum(s1, s2))
-        lo = np.maximum(s_lo.max(axis=1), 0.0)
-        hi = np.minimum(s_hi.min(axis=1), 1.0)
-        return (lo <= hi) & self.contact.any(axis=1)
+        return inside_support(points, *self._foot_centres(), self.contact, self.foot_size, tol)
 
     def support_polygon(self, i: int) -> np.ndarray:
         """Vertices of sample ``i``'s support polygon, counter-clockwise, shape (k, 2), m."""

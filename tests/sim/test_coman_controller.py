@@ -1,18 +1,25 @@
 """The ``coman`` controller (evopolctl/sim/controller.py): it walks where the ideal one cannot,
 on what a real robot measures, and lets the springs act; a diverged simulation is never a walk."""
 
+from pathlib import Path
+
 import mujoco
 import numpy as np
 import pytest
 
 from evopolctl.coman import SEA_JOINTS
+from evopolctl.config import load_experiment
 from evopolctl.execution import RolloutStatus
 from evopolctl.gait.params import GaitParams
 from evopolctl.gait.pattern import plan_gait
 from evopolctl.sim.controller import nominal_model
 from evopolctl.sim.executor import MujocoExecutor
 from evopolctl.sim.model import load_model
+from evopolctl.policy import SplinePolicy
 from evopolctl.sim.params import Controller, SimParams
+from evopolctl.tasks import make_task
+
+REPO = Path(__file__).resolve().parents[2]
 
 
 @pytest.fixture(scope="module")
@@ -103,3 +110,27 @@ def test_the_nominal_model_keeps_every_com_and_is_off_in_its_torques_by_the_mode
     np.testing.assert_allclose(com, plant_com, atol=1e-12)
     np.testing.assert_allclose(frc[1], 1.1 * frc[0], rtol=1e-9, atol=1e-9)
     assert nominal_model(cm, 0.0) is cm
+
+
+@pytest.mark.slow
+def test_the_zmp_rule_on_the_measured_feet_passes_a_compliant_walk_whose_feet_land_off_their_plan():
+    """Under coman the 156 Nm/rad robot at kp 100 puts its feet down centimetres off the planned
+    footholds: its ZMP stays on its own feet, not on the planned ones."""
+    experiment = load_experiment(REPO / "runs" / "walking-sim.toml")
+    task = experiment.task
+    sim = task.sim.model_copy(update={"controller": Controller.COMAN, **servo(100.0)})
+    policy = (SplinePolicy(np.full(4, task.gait.nominal_value), cyclic=True),)
+    judged = {}
+    for polygon in ("planned", "measured"):
+        judged[polygon] = make_task(experiment.model_copy(update={"task": task.model_copy(update={
+            "sim": sim, "zmp_polygon": polygon})})).evaluate(policy)
+    planned, measured = judged["planned"], judged["measured"]
+    assert planned.status is RolloutStatus.FAILED and "(planned feet)" in planned.reason
+    assert planned.metrics["zmp_inside_fraction"] < 0.98 <= planned.metrics["zmp_inside_fraction_measured_feet"]
+    assert measured.status is RolloutStatus.OK and measured.energy > 0
+
+
+@pytest.mark.slow
+def test_under_ideal_the_measured_feet_are_the_planned_ones(default_gait):
+    m = MujocoExecutor(SimParams()).run(default_gait).metrics
+    assert m["zmp_inside_fraction_measured_feet"] == pytest.approx(m["zmp_inside_fraction"], abs=1e-3)
