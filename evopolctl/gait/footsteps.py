@@ -88,9 +88,10 @@ def zmp_reference(plan: FootPlan, timeline: Timeline, t: np.ndarray) -> np.ndarr
 
 
 def foot_trajectories(
-    plan: FootPlan, timeline: Timeline, t: np.ndarray, clearance: float
+    plan: FootPlan, timeline: Timeline, t: np.ndarray, clearance: float, touchdown_speed: float = 0.0
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Sole points of both feet and their contacts at times ``t``.
+    """Sole points of both feet and their contacts at times ``t`` (swing feet by
+    :func:`~evopolctl.gait.swing.swing_trajectory` with ``clearance``, m, and ``touchdown_speed``, m/s).
 
     Returns
     -------
@@ -107,6 +108,7 @@ def foot_trajectories(
     for j, (fr, to) in enumerate(((plan.left_from, plan.left_to), (plan.right_from, plan.right_to))):
         pos = np.column_stack([fr[k], np.zeros(t.shape[0])])
         i = np.flatnonzero(~contact[:, j])
-        pos[i], _, _ = swing_trajectory(tau[i], fr[k[i]], to[k[i]], clearance, timeline.duration[k[i]])
+        pos[i], _, _ = swing_trajectory(tau[i], fr[k[i]], to[k[i]], clearance, timeline.duration[k[i]],
+                                        touchdown_speed)
         feet.append(pos)
     return feet[0], feet[1], contact

@@ -48,6 +48,7 @@ class GaitParams(BaseModel):
     step_width: float = Field(round(2 * GEOMETRY.hip_y, 4), ge=GEOMETRY.foot_width + 0.01, le=0.30,
                               description="Lateral distance between the ankle centres, m.")
     swing_clearance: float = Field(0.025, gt=0.0, le=0.10, description="Peak height of the swing sole above the ground, m.")
+    touchdown_speed: float = Field(0.0, ge=0.0, le=0.5, description="Downward speed of the swing sole when it lands, m/s: 0 lands it at rest, more gives a heel-strike-like impact (docs/gait.md).")
     zmp_offset_x: float = Field(0.0, ge=-0.05, le=0.10, description="ZMP reference ahead of the stance ankle, m.")
     zmp_offset_y: float = Field(0.0, ge=0.0, le=0.04, description="ZMP reference inward of the stance ankle, m.")
 

@@ -180,7 +180,7 @@ def plan_gait(params: GaitParams, policy: SplinePolicy | None = None, body: Mass
     t = np.arange(n) * dt
     feet = plan_footsteps(params, timeline)
     zmp = zmp_reference(feet, timeline, t)
-    foot_left, foot_right, contact = foot_trajectories(feet, timeline, t, params.swing_clearance)
+    foot_left, foot_right, contact = foot_trajectories(feet, timeline, t, params.swing_clearance, params.touchdown_speed)
 
     z, _, zdd = com_height(t, params, timeline, nominal_policy(params) if policy is None else policy)
     # The robot is at rest on its ZMP at both ends (long waits make the boundary immaterial).
