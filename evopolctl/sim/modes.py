@@ -18,7 +18,8 @@ from typing import TYPE_CHECKING
 import mujoco
 import numpy as np
 
-from evopolctl.sim.params import SimParams
+from evopolctl.errors import BadInput
+from evopolctl.sim.params import Controller, SimParams
 from evopolctl.sim.resonance import Direction, standing
 
 if TYPE_CHECKING:
@@ -81,6 +82,10 @@ def standing_modes(pattern: GaitPattern, params: SimParams | None = None, settle
         Finite-difference step of ``mjd_transitionFD`` (centred).
     """
     p = params or SimParams()
+    if p.controller is Controller.COMAN:
+        raise BadInput("sim modes linearises MuJoCo's own dynamics, and the coman controller's balance loop "
+                       "runs outside them: its modes would be the ideal controller's; shake the robot under "
+                       "it with `evopolctl sim resonance` instead")
     stand = standing(pattern, p)
     m = stand.cm.model
     d = mujoco.MjData(m)

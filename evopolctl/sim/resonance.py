@@ -22,11 +22,11 @@ import numpy as np
 
 from evopolctl.coman import DRIVE, RESONANCE_BAND_HZ
 from evopolctl.errors import BadInput
-from evopolctl.sim.executor import initial_state, simulate
+from evopolctl.sim.executor import initial_state, prepare, simulate
 from evopolctl.sim.feedforward import inverse_dynamics
 from evopolctl.sim.mjcf import SHAKER_ACTUATOR
 from evopolctl.sim.model import ComanModel, load_model
-from evopolctl.sim.params import SimParams
+from evopolctl.sim.params import Controller, SimParams
 
 if TYPE_CHECKING:
     from evopolctl.gait.pattern import GaitPattern
@@ -175,11 +175,21 @@ def resonance(
     cm = _shaken(stand.cm, direction)
     dt = cm.timestep
     n = int(round((settle + duration) / dt))
-    ctrl = np.tile(stand.ctrl, (n, 1))
     t = np.arange(n) * dt
     sweep = t >= settle
-    ctrl[sweep, cm.ctrl_shaker] = chirp(t[sweep], band[0], band[1], force)
-    qpos, sensors, reason = simulate(cm, initial_state(cm, stand.qpos), ctrl, np.full(n, stand.waist_z), p)
+    shake = chirp(t[sweep], band[0], band[1], force)
+    if p.controller is Controller.COMAN:  # the closed loop holds the posture; the shaker is one more input
+        i = standing_sample(pattern)
+        drive = prepare(cm, np.repeat(pattern.waist[i:i + 1], n, axis=0), np.repeat(pattern.joints[i:i + 1], n, axis=0),
+                        np.ones((n, 2), dtype=bool), np.repeat(pattern.zmp_ref[i:i + 1], n, axis=0), p)
+        ctrl = drive.inputs.ctrl.copy()
+        ctrl[sweep, cm.ctrl_shaker] = shake
+        inputs, state0 = dataclasses.replace(drive.inputs, ctrl=ctrl), drive.state0
+    else:
+        ctrl = np.tile(stand.ctrl, (n, 1))
+        ctrl[sweep, cm.ctrl_shaker] = shake
+        inputs, state0 = ctrl, initial_state(cm, stand.qpos)
+    qpos, sensors, reason = simulate(cm, state0, inputs, np.full(n, stand.waist_z), p)
     if reason is not None:
         raise BadInput(f"resonance test ({direction.value}): the standing robot {reason}; lower the force")
     x = sensors[sweep, cm.sensor_com + direction.axis]

@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from evopolctl.cli import main
-from evopolctl.sim.resonance import resonance
+from evopolctl.sim.resonance import Direction, resonance
 
 SIM_TOML = Path(__file__).resolve().parents[2] / "runs" / "sim.toml"
 
@@ -98,3 +98,18 @@ def test_sim_modes_json_and_resonance_directions_on_the_command_line(capsys):
     assert shaken["direction"] == "fore-aft" and 0.5 < shaken["resonance_hz"] < 3.0
     assert _cli(["sim", "resonance", str(SIM_TOML), "--direction", "up"]) == 2
     assert "--direction 'up'" in capsys.readouterr().err
+
+
+@pytest.mark.slow
+def test_under_coman_the_standing_robot_is_shaken_under_its_balance_loop_and_modes_refuse(short_pattern, tmp_path,
+                                                                                         capsys):
+    from evopolctl.sim.params import SimParams
+
+    ideal = resonance(short_pattern, direction=Direction.FORE_AFT, duration=20.0)
+    closed = resonance(short_pattern, SimParams(controller="coman"), direction=Direction.FORE_AFT, duration=20.0)
+    # the stabilizer pushes the CoM back toward the soles: the sway is stiffer, its peak higher
+    assert 0.5 < ideal.frequency_hz < closed.frequency_hz < 3.0
+    cfg = tmp_path / "coman.toml"
+    cfg.write_text(SIM_TOML.read_text().replace("[sim]\n", '[sim]\ncontroller = "coman"\n', 1))
+    assert _cli(["sim", "modes", str(cfg)]) == 2
+    assert "sim resonance" in capsys.readouterr().err
