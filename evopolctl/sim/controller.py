@@ -25,14 +25,17 @@ robot measures, as a real COMAN's would (docs/coman-model.md, "The coman control
   This is the DCM feedback of Kajita et al. (2010) and Englsberger et al. (2015) realised as a
   virtual model (Pratt et al., 2001) on the joint torques instead of a moved waist reference.
 
-MuJoCo is stepped one step at a time (``mj_step``); the loop's own work runs once a controller
-period, so its cost is the step's plus a few microseconds (benchmarks/bench_speed.py).
+MuJoCo is stepped one step at a time (:func:`step_loop`); the loop's own work runs once a
+controller period, so its cost is the step's plus a few microseconds (benchmarks/bench_speed.py).
+:class:`LoadFriction`, the drives' load-dependent friction, runs in the same loop under either
+controller.
 """
 
 from __future__ import annotations
 
 import copy
 import math
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
@@ -168,8 +171,9 @@ def _com(cm: ComanModel, qpos: np.ndarray) -> np.ndarray:
     return out
 
 
-class ComanLoop:
-    """The closed loop of one rollout over one ``MjData``: :meth:`advance` steps it.
+class Stabilizer:
+    """The ``coman`` controller's feedback of one rollout (its :meth:`update` runs once a
+    controller period in :func:`step_loop`).
 
     Parameters
     ----------
@@ -193,7 +197,6 @@ class ComanLoop:
         self._motor_dof, self._ctrl_ff = cm.motor_dof, cm.ctrl_ff
         self._spring_qpos, self._sea_ctrl_pos = cm.spring_qpos[cm.sea], cm.ctrl_pos[cm.sea]
         self._wrench = np.zeros(6)
-        self._correction = np.zeros(m.nu)
         self._coulomb = coulomb_friction()  # joint side, Nm
         self._friction_band = np.maximum(FRICTION_SPEED, self._coulomb / (FRICTION_DAMPING_SHARE * max(params.kd, 1e-9)))
         self._rate_alpha = 1.0 - math.exp(-2.0 * math.pi * RATE_FILTER_HZ * self._period)
@@ -203,14 +206,13 @@ class ComanLoop:
         self._deflection = np.zeros(int(cm.sea.sum()))
         self._previous: np.ndarray | None = None
         # views into the data, taken once (each attribute read makes a new one)
-        self._qpos, self._qvel, self._ctrl, self._sensors = data.qpos, data.qvel, data.ctrl, data.sensordata
+        self._qpos, self._qvel = data.qpos, data.qvel
         self._site_xpos, self._com = data.site_xpos, data.subtree_com
 
-    def _update(self, j: int) -> None:
-        """New corrections from the sensors, at controller period ``j``."""
-        p, refs, c, n_gear = self.p, self.refs, self._correction, DRIVE.gear_ratio
+    def update(self, j: int, c: np.ndarray) -> None:
+        """Write the corrections of controller period ``j`` into ``c``, shape (nu,), from the sensors."""
+        p, refs, n_gear = self.p, self.refs, DRIVE.gear_ratio
         qpos, qvel = self._qpos, self._qvel
-        c[:] = 0.0
         if self._alpha is not None:
             self._deflection += self._alpha * (qpos[self._spring_qpos] - self._deflection)
             c[self._sea_ctrl_pos] = -n_gear * self.p.spring_compensation_gain * self._deflection
@@ -245,25 +247,67 @@ class ComanLoop:
             drive += self._coulomb * np.tanh(qvel[self._motor_dof] / self._friction_band)
         c[self._ctrl_ff] = drive / n_gear
 
-    def advance(self, start: int, stop: int, t_out: np.ndarray, qpos_out: np.ndarray, sensors_out: np.ndarray) -> None:
-        """Simulate steps ``start`` to ``stop`` (excluded) under the loop.
 
-        Parameters
-        ----------
-        t_out : ndarray, shape (stop - start,)
-            Filled with the simulation time at the start of each step, s.
-        qpos_out : ndarray, shape (stop - start, nq)
-            Filled with the configuration at the start of each step.
-        sensors_out : ndarray, shape (stop - start, nsensordata)
-            Filled with each step's sensors (computed at its start, like ``qpos``).
-        """
-        m, d, ctrl, tick = self.cm.model, self.d, self.refs.ctrl, self.refs.tick
-        d_qpos, d_ctrl, d_sensors, correction = self._qpos, self._ctrl, self._sensors, self._correction
+class LoadFriction:
+    """Coulomb friction that grows with the torque each drive transmits: the motor-side hinges'
+    ``frictionloss`` set to ``F0 + mu |tau|`` once a controller period (:func:`step_loop`),
+    F0 the compiled value, tau the drive's joint-side torque, mu ``joint_friction_load``.
+
+    Parameters
+    ----------
+    cm : ComanModel
+        Its model is changed: pass a rollout's own copy.
+    mu : float
+    data : mujoco.MjData
+    """
+
+    def __init__(self, cm: ComanModel, mu: float, data: mujoco.MjData):
+        self._loss = cm.model.dof_frictionloss  # a view: writing it changes the model
+        self._dof, self._actuator, self._mu = cm.motor_dof, cm.actuator, mu
+        self._base = self._loss[self._dof].copy()
+        self._force = data.actuator_force  # rotor side, Nm
+        self._gear = cm.model.actuator_gear[cm.actuator, 0]
+
+    def update(self, j: int, c: np.ndarray) -> None:
+        """Set the friction of controller period ``j`` (``c``, the corrections, is left alone)."""
+        self._loss[self._dof] = self._base + self._mu * np.abs(self._force[self._actuator] * self._gear)
+
+
+#: One periodic part of a stepped loop: ``update(j, correction)`` at controller period j.
+Update = Callable[[int, np.ndarray], None]
+
+
+def step_loop(m: mujoco.MjModel, d: mujoco.MjData, controls: Callable[[int, int], np.ndarray], tick: int,
+              updates: list[Update], bounds: list[tuple[int, int]]) -> Iterator[tuple[np.ndarray, np.ndarray, np.ndarray]]:
+    """Step MuJoCo from Python one step at a time, chunk by chunk, running ``updates`` once every
+    ``tick`` steps (each adds its corrections to the inputs until the next period).
+
+    Parameters
+    ----------
+    controls : callable
+        ``controls(start, stop)``: the open-loop inputs of those steps, shape (stop - start, nu).
+    bounds : list of (start, stop)
+        The chunks.
+
+    Yields
+    ------
+    t, qpos, sensordata : ndarray, shapes (c,), (c, nq), (c, nsensordata)
+        Of each step of a chunk, at its start (as ``mujoco.rollout`` records them).
+    """
+    correction = np.zeros(m.nu)
+    d_qpos, d_ctrl, d_sensors = d.qpos, d.ctrl, d.sensordata  # views, taken once
+    for start, stop in bounds:
+        ctrl = controls(start, stop)
+        t_out = np.empty(stop - start)
+        qpos_out, sensors_out = np.empty((stop - start, m.nq)), np.empty((stop - start, m.nsensordata))
         for k in range(start, stop):
             if k % tick == 0:
-                self._update(k // tick)
-            np.add(ctrl[k], correction, out=d_ctrl)
+                correction[:] = 0.0
+                for update in updates:
+                    update(k // tick, correction)
+            np.add(ctrl[k - start], correction, out=d_ctrl)
             t_out[k - start] = d.time
             qpos_out[k - start] = d_qpos
             mujoco.mj_step(m, d)
             sensors_out[k - start] = d_sensors
+        yield t_out, qpos_out, sensors_out

@@ -13,6 +13,8 @@ Traces are returned at the pattern's sample times; energy is integrated at the s
 
 from __future__ import annotations
 
+import copy
+import dataclasses
 import time
 from collections.abc import Callable, Iterator
 from concurrent.futures import ThreadPoolExecutor
@@ -27,7 +29,7 @@ from evopolctl.coman import DRIVE, Side, coulomb_friction
 from evopolctl.errors import BadInput
 from evopolctl.execution import Outcome, measure, tilt
 from evopolctl.sim import motor
-from evopolctl.sim.controller import ComanLoop, ComanReferences, coman_references
+from evopolctl.sim.controller import ComanReferences, LoadFriction, Stabilizer, coman_references, step_loop
 from evopolctl.sim.feedforward import DriveReference, InverseDynamics
 from evopolctl.sim.model import STATE_SPEC, ComanModel, load_model
 from evopolctl.sim.params import Controller, SimParams, steps_per_sample
@@ -156,18 +158,23 @@ def _open_loop(cm: ComanModel, data: mujoco.MjData, state0: np.ndarray, controls
             state = states[-1]
 
 
-def _closed_loop(cm: ComanModel, data: mujoco.MjData, state0: np.ndarray, refs: ComanReferences,
-                 params: SimParams, bounds: list[tuple[int, int]]) -> Iterator[_Chunk]:
-    """The ``coman`` controller's loop (:class:`~evopolctl.sim.controller.ComanLoop`), chunk by chunk."""
+def _stepped(cm: ComanModel, data: mujoco.MjData, state0: np.ndarray, ctrl: Controls | ComanReferences,
+             params: SimParams, bounds: list[tuple[int, int]]) -> Iterator[_Chunk]:
+    """Stepped from Python (:func:`~evopolctl.sim.controller.step_loop`): the ``coman``
+    controller's loop, and the drives' load-dependent friction under either controller."""
     m = cm.model
     mujoco.mj_setState(m, data, state0, STATE_SPEC)
     mujoco.mj_forward(m, data)  # the sensors and kinematics the first controller period reads
-    loop = ComanLoop(cm, refs, params, data)
-    for start, stop in bounds:
-        t = np.empty(stop - start)
-        qpos, sensors = np.empty((stop - start, m.nq)), np.empty((stop - start, m.nsensordata))
-        loop.advance(start, stop, t, qpos, sensors)
-        yield t, qpos, sensors
+    updates: list = []
+    if isinstance(ctrl, ComanReferences):
+        tick, refs = ctrl.tick, ctrl
+        updates.append(Stabilizer(cm, refs, params, data).update)
+        ctrl = lambda start, stop: refs.ctrl[start:stop]  # noqa: E731
+    else:
+        tick = max(1, round(1.0 / (params.controller_rate * m.opt.timestep)))
+    if params.joint_friction_load:
+        updates.append(LoadFriction(cm, params.joint_friction_load, data).update)
+    yield from step_loop(m, data, ctrl, tick, updates, bounds)
 
 
 def _diverged(t: np.ndarray) -> tuple[int, str]:
@@ -212,11 +219,15 @@ def simulate_chunks(
     n = waist_plan_z.shape[0]
     chunk = max(1, round(params.check_interval / m.opt.timestep))
     bounds = [(start, min(n, start + chunk)) for start in range(0, n, chunk)]
+    if params.joint_friction_load:  # the friction changes the model: a copy of the rollout's own
+        cm = dataclasses.replace(cm, model=copy.copy(m))
+        m = cm.model
     data = mujoco.MjData(m)
-    if isinstance(ctrl, ComanReferences):
-        chunks = _closed_loop(cm, data, state0, ctrl, params, bounds)
+    controls = ctrl if callable(ctrl) or isinstance(ctrl, ComanReferences) else lambda start, stop: ctrl[start:stop]
+    if isinstance(ctrl, ComanReferences) or params.joint_friction_load:
+        chunks = _stepped(cm, data, state0, controls, params, bounds)
     else:
-        chunks = _open_loop(cm, data, state0, ctrl if callable(ctrl) else lambda start, stop: ctrl[start:stop], bounds)
+        chunks = _open_loop(cm, data, state0, controls, bounds)
     bad_qacc = data.warning[mujoco.mjtWarning.mjWARN_BADQACC]
     for (start, stop), (t, qpos, sensors) in zip(bounds, chunks):
         fall = _diverged(t) if bad_qacc.number else fall_check(qpos, t, waist_plan_z[start:stop], params)

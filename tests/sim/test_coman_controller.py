@@ -134,3 +134,15 @@ def test_the_zmp_rule_on_the_measured_feet_passes_a_compliant_walk_whose_feet_la
 def test_under_ideal_the_measured_feet_are_the_planned_ones(default_gait):
     m = MujocoExecutor(SimParams()).run(default_gait).metrics
     assert m["zmp_inside_fraction_measured_feet"] == pytest.approx(m["zmp_inside_fraction"], abs=1e-3)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("controller", list(Controller))
+def test_load_dependent_friction_costs_energy_under_either_controller_and_leaves_the_cached_model(default_gait,
+                                                                                                 controller):
+    cm = load_model(SimParams())
+    friction = cm.model.dof_frictionloss.copy()
+    energy = {mu: MujocoExecutor(SimParams(controller=controller, joint_friction_load=mu)).run(default_gait)
+              .metrics["energy_per_cycle"] for mu in (0.0, 0.1)}
+    assert energy[0.1] > energy[0.0]
+    np.testing.assert_array_equal(cm.model.dof_frictionloss, friction)
