@@ -105,19 +105,7 @@ class GaitPattern:
 
     def zmp_inside(self, points: np.ndarray, tol: float = 1e-9) -> np.ndarray:
         """Whether each sample's point lies in that sample's planned support polygon
-        (:func:`inside_support` of the planned footholds).
-
-        Parameters
-        ----------
-        points : array, shape (n, 2)
-            One point per sample, m.
-        tol : float
-            Points this close outside the boundary count as inside, m.
-
-        Returns
-        -------
-        inside : bool array, shape (n,)
-        """
+        (:func:`inside_support` of the planned footholds; ``points`` and ``tol`` as there)."""
         return inside_support(points, *self._foot_centres(), self.contact, self.foot_size, tol)
 
     def support_polygon(self, i: int) -> np.ndarray:
