@@ -43,6 +43,7 @@ import mujoco
 import numpy as np
 
 from evopolctl.coman import DRIVE, GRAVITY, Side, coulomb_friction
+from evopolctl.gait.body import whole_body_com
 from evopolctl.sim import mjcf
 from evopolctl.sim.feedforward import InverseDynamics
 from evopolctl.sim.model import ComanModel, index_model
@@ -148,27 +149,14 @@ def coman_references(cm: ComanModel, waist: np.ndarray, links: np.ndarray, conta
     ctrl[:, cm.ctrl_vel] = n_gear * np.gradient(links, dt, axis=0)
     if params.torque_feedforward:
         ctrl[:, cm.ctrl_ff] = on_steps(ref.motor_torque) / n_gear
-    com = _com(nominal, ff.rigid_qpos)
+    # the plan's whole-body CoM (the nominal model's: it scales the masses alike, so the plant's)
+    com = whole_body_com(params.body(), waist[rows], links[rows, :6], links[rows, 6:])
     support = np.einsum("mk,mkj->mj", ff.shares, ff.soles)
     com_rel = com - support
     return ComanReferences(
         ctrl=ctrl, tick=tick, com_rel=com_rel, com_rel_rate=np.gradient(com_rel, tick * dt, axis=0),
         shares=ff.shares, omega=np.sqrt(GRAVITY / np.maximum(com_rel[:, 2], MIN_PENDULUM_HEIGHT)),
         deflection=on_steps(ref.deflection), qpos0=ref.qpos[0])
-
-
-def _com(cm: ComanModel, qpos: np.ndarray) -> np.ndarray:
-    """Whole-body CoM of each configuration, m, shape (n, 3)."""
-    m = cm.inverse_model
-    d = mujoco.MjData(m)
-    out = np.empty((qpos.shape[0], 3))
-    d_qpos, d_com = d.qpos, d.subtree_com  # views, taken once
-    for i in range(qpos.shape[0]):
-        d_qpos[:] = qpos[i]
-        mujoco.mj_kinematics(m, d)
-        mujoco.mj_comPos(m, d)
-        out[i] = d_com[1]
-    return out
 
 
 class Stabilizer:
@@ -200,34 +188,45 @@ class Stabilizer:
         self._coulomb = coulomb_friction()  # joint side, Nm
         self._friction_band = np.maximum(FRICTION_SPEED, self._coulomb / (FRICTION_DAMPING_SHARE * max(params.kd, 1e-9)))
         self._rate_alpha = 1.0 - math.exp(-2.0 * math.pi * RATE_FILTER_HZ * self._period)
-        self._rate: np.ndarray | None = None
+        self._rate: list[float] | None = None
+        self._shares = refs.shares.tolist()  # rows of Python floats (see update)
+        self._plan_rel, self._plan_rate = refs.com_rel[:, :2].tolist(), refs.com_rel_rate[:, :2].tolist()
+        self._omega = refs.omega.tolist()
         hz = params.spring_compensation_hz if params.spring_compensation == "measured" else None
         self._alpha = None if hz is None else 1.0 - math.exp(-2.0 * math.pi * hz * self._period)
         self._deflection = np.zeros(int(cm.sea.sum()))
-        self._previous: np.ndarray | None = None
+        self._previous: tuple[float, float] | None = None
         # views into the data, taken once (each attribute read makes a new one)
         self._qpos, self._qvel = data.qpos, data.qvel
-        self._site_xpos, self._com = data.site_xpos, data.subtree_com
+        self._soles = [data.site_xpos[site] for site in self._sites]
+        self._com_row = data.subtree_com[1]
 
     def update(self, j: int, c: np.ndarray) -> None:
         """Write the corrections of controller period ``j`` into ``c``, shape (nu,), from the sensors."""
+        # Scalars in plain floats: at 200 Hz numpy's per-call cost on 3-vectors would be most of the loop's.
         p, refs, n_gear = self.p, self.refs, DRIVE.gear_ratio
         qpos, qvel = self._qpos, self._qvel
         if self._alpha is not None:
             self._deflection += self._alpha * (qpos[self._spring_qpos] - self._deflection)
             c[self._sea_ctrl_pos] = -n_gear * self.p.spring_compensation_gain * self._deflection
-        a_left, a_right = refs.shares[j]
-        com = self._com[1]
-        rel = com - a_left * self._site_xpos[self._sites[0]] - a_right * self._site_xpos[self._sites[1]]
+        a_left, a_right = self._shares[j]
+        com, left, right = self._com_row, self._soles[0], self._soles[1]
+        rel_x = com[0] - a_left * left[0] - a_right * right[0]
+        rel_y = com[1] - a_left * left[1] - a_right * right[1]
+        plan_x, plan_y = self._plan_rel[j]
+        plan_vx, plan_vy = self._plan_rate[j]
         if self._previous is None:
-            self._rate = refs.com_rel_rate[j].copy()
+            self._rate = [plan_vx, plan_vy]
         else:
-            self._rate += self._rate_alpha * ((rel - self._previous) / self._period - self._rate)
-        self._previous = rel
-        rate_error = self._rate - refs.com_rel_rate[j]
-        dcm_error = rel - refs.com_rel[j] + rate_error / refs.omega[j]
+            k = self._rate_alpha / self._period
+            self._rate[0] += k * (rel_x - self._previous[0]) - self._rate_alpha * self._rate[0]
+            self._rate[1] += k * (rel_y - self._previous[1]) - self._rate_alpha * self._rate[1]
+        self._previous = (rel_x, rel_y)
+        ex_v, ey_v = self._rate[0] - plan_vx, self._rate[1] - plan_vy
+        omega = self._omega[j]
         w = self._wrench
-        w[0:2] = -p.dcm_gain * dcm_error[0:2] - p.com_damping * rate_error[0:2]
+        w[0] = -p.dcm_gain * (rel_x - plan_x + ex_v / omega) - p.com_damping * ex_v
+        w[1] = -p.dcm_gain * (rel_y - plan_y + ey_v / omega) - p.com_damping * ey_v
         qw, qx, qy, qz = qpos[3:7]
         roll = math.atan2(2.0 * (qw * qx + qy * qz), 1.0 - 2.0 * (qx * qx + qy * qy))
         pitch = math.asin(max(-1.0, min(1.0, 2.0 * (qw * qy - qz * qx))))
