@@ -3,7 +3,7 @@
 The ``ideal`` controller (:func:`evopolctl.sim.executor.drive_controls` on the plant's own
 inverse dynamics) feeds the drives the plant's exact torques and spring deflections, open loop,
 so the links follow the plan whatever the springs do. This one closes the loop on what the
-robot measures, as a real COMAN's would (docs/coman-model.md, "The coman controller"):
+robot measures, as a real COMAN's would (docs/coman-model.md, "The controllers"):
 
 - **Joint servo** (the joint boards, every simulation step): the dcmotor's PD in rotor space on a
   motor-side reference. On the SEA joints that reference is the link reference itself
@@ -14,7 +14,8 @@ robot measures, as a real COMAN's would (docs/coman-model.md, "The coman control
   of the plan on a copy of the model whose bodies' masses and inertias are scaled by
   ``1 + controller_model_error``, computed at the controller's rate and interpolated.
 - **Friction compensation** from the *measured* motor speed (the Coulomb values of the joints,
-  through a tanh over :data:`FRICTION_SPEED`), or off.
+  through a tanh whose slope at rest takes back at most :data:`FRICTION_DAMPING_SHARE` of kd),
+  or off.
 - **Balance stabilizer** at ``controller_rate`` Hz (the robot's control PC), from the pelvis
   IMU, the encoders and the feet's force sensors: the CoM relative to the supporting soles (what
   leg odometry gives from the encoders and the IMU's attitude) and its rate are compared with
