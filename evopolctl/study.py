@@ -21,6 +21,7 @@ from evopolctl.config import WalkingTaskParams
 from evopolctl.compare import energy_summary, group_runs, summarize, walked
 from evopolctl.errors import StudyNotFound
 from evopolctl.loop import experiment_of
+from evopolctl.sim.params import Controller
 from evopolctl.spectrum import detrended, dominant_frequency
 from evopolctl.store.domain import Rollout, RunInfo, RunStatus
 from evopolctl.store.store import RolloutStore
@@ -223,7 +224,10 @@ def _modes(task_json: str) -> tuple[dict, ...]:
     from evopolctl.sim.modes import standing_modes
 
     params = WalkingTaskParams.model_validate_json(task_json)
-    return tuple(m.as_dict() for m in standing_modes(plan_gait(params.gait, body=params.sim.body()), params.sim)
+    # the plant under its joint servos: a coman controller's balance loop runs outside the
+    # dynamics that are linearised (sim modes refuses it), so it is left out here
+    sim = params.sim.model_copy(update={"controller": Controller.IDEAL})
+    return tuple(m.as_dict() for m in standing_modes(plan_gait(params.gait, body=sim.body()), sim)
                  if m.damping_ratio < LIGHT_DAMPING)
 
 
