@@ -275,3 +275,23 @@ def test_the_study_figures_draw_a_switch_against_a_second_setting(tmp_path):
         ("evolving", "payload_mass=2"): [(0.0, 0.1, 0.01), (1.0, 0.3, 0.01)]}
     assert savings_figure(tmp_path / "s.png", points, axis).stat().st_size > 10_000
     assert spring_figure(tmp_path / "d.png", points, axis, "max_deflection_deg", "deg", "t", 11.25).stat().st_size > 10_000
+
+
+def test_a_study_under_the_coman_controller_summarises_with_the_robots_servo_modes(experiment_file, tmp_path):
+    path = tmp_path / "coman.toml"
+    # as runs/walking-sim-closed-loop.toml: a compliant servo, the ZMP rule on the measured feet
+    path.write_text(experiment_file.read_text()
+                    .replace("[task.sim]\n", '[task.sim]\ncontroller = "coman"\nkp = 50.0\nkd = 4.08\n', 1)
+                    .replace("[task.gait]\n", 'zmp_polygon = "measured"\n\n[task.gait]\n', 1))
+    db = tmp_path / "coman.db"
+    cli("compare", str(path), "--variants", "evolving,sweep", "--seeds", "1", "--sweep-points", "2",
+        "--sweep-param", "sim.spring_stiffness=156,2000", "--group", "coman-tiny", "--db", str(db))
+    doc = json.loads(cli("study", "coman-tiny", "--json", "--db", str(db)).stdout)
+    assert [p["overrides"] for p in doc["points"]] == [{"task.sim.spring_stiffness": 156}, {"task.sim.spring_stiffness": 2000}]
+    for point in doc["points"]:
+        assert point["best_constant"] is not None and "evolving" in point["variants"]
+        assert point["modes"], point["overrides"]
+    with RolloutStore(str(db), create=False) as store:
+        controllers = {r.metrics["execution"]["controller"] for run in store.list_runs()
+                       for r in store.rollouts(run.run_id) if r.metrics.get("execution")}
+    assert controllers == {"coman"}
