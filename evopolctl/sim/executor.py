@@ -201,7 +201,9 @@ def simulate_chunks(
         The inputs of every step, or a function that computes those of a range of steps (called
         for the next chunk while the current one is simulated, as ``mujoco.rollout`` releases
         the GIL, and never for chunks after a fall), both open loop; or the ``coman``
-        controller's references, run closed loop.
+        controller's references, run closed loop. The closed loop, and any rollout with
+        ``joint_friction_load``, is stepped from Python (``_stepped``); the rest is
+        ``mujoco.rollout``.
     waist_plan_z : ndarray, shape (n,)
         Planned waist height, m (n is the number of steps).
 
