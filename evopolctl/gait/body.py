@@ -11,20 +11,24 @@ numbers the MuJoCo model is built from (:mod:`evopolctl.coman`).
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from functools import lru_cache
 
 import numpy as np
-from scipy.interpolate import CubicSpline, interp1d
+from scipy.interpolate import CubicSpline
 
 from evopolctl.coman import GEOMETRY, Inertial, Side, leg_inertials, payload_inertial, waist_inertial
 from evopolctl.errors import GaitError
-from evopolctl.gait.ik import LEG_LINKS, check_joint_limits, ik, link_frames
+from evopolctl.gait.ik import LEG_LINKS, check_joint_limits, ik, leg_chain
 
 #: Largest CoM error :func:`waist_for_com` leaves, m.
 COM_TOLERANCE = 1e-9
-#: Iterations :func:`waist_for_com` may take at each stage (it needs 2 to 10).
+#: The error :func:`waist_for_com` leaves on the coarse grids, m: far below that of their
+#: splines at the finer grid's samples (1e-4 m from every 64th sample, 2.4e-7 m from every 8th).
+COARSE_TOLERANCE = 1e-8
+#: Iterations :func:`waist_for_com` may take on each grid (it needs 1 to 5).
 MAX_ITERATIONS = 30
-#: Samples between those :func:`waist_for_com` solves first.
-COARSE = 8
+#: Samples between those of the grids :func:`waist_for_com` solves first, coarsest first.
+GRIDS = (64, 8)
 
 
 @dataclass(frozen=True)
@@ -47,6 +51,7 @@ class MassModel:
         return sum(i.mass for i in self.waist) + sum(i.mass for leg in self.legs.values() for i in leg)
 
 
+@lru_cache(maxsize=16)
 def mass_model(payload_mass: float = 0.0, payload_height: float = 0.0) -> MassModel:
     """COMAN's lower body (:func:`~evopolctl.coman.waist_inertial`, :func:`~evopolctl.coman.leg_inertials`),
     with a payload of ``payload_mass`` kg at ``payload_height`` m above the waist origin if any."""
@@ -56,6 +61,27 @@ def mass_model(payload_mass: float = 0.0, payload_height: float = 0.0) -> MassMo
 
 #: The paper's robot: the lower body alone.
 LOWER_BODY = mass_model()
+
+
+@lru_cache(maxsize=16)
+def _leg_moment_terms(body: MassModel) -> np.ndarray:
+    """The constants of each leg's mass moment about the waist in nested form, shape (7, 3, 2).
+
+    Link l's centre lies at w + sum over k <= l of R_{k-1} o_k, plus R_l c_l (R_k the frame
+    of link k, R_{-1} the waist's, o_k the joint offsets of
+    :func:`~evopolctl.gait.ik.leg_chain`, c_l the link's centre in its frame). Summed with
+    the masses m_l, the moment about w is, with R_k = R_{k-1} T_k(q_k),
+    ``K_0 + T_0(K_1 + T_1(K_2 + ... + T_5(K_6)))``, where
+    ``K_l = m_{l-1} c_{l-1} + (m_l + ... + m_5) o_l``: six joint rotations of one vector
+    instead of six link frames. Axis 1 is xyz, axis 2 the side (left, right).
+    """
+    terms = np.zeros((7, 3, 2))
+    for k, side in enumerate((Side.LEFT, Side.RIGHT)):
+        links = body.legs[side]
+        for l, (offset, _) in enumerate(leg_chain(side)):
+            terms[l, :, k] += sum(i.mass for i in links[l:]) * np.asarray(offset)
+            terms[l + 1, :, k] += links[l].mass * np.asarray(links[l].com)
+    return terms
 
 
 def whole_body_com(body: MassModel, waist: np.ndarray, q_left: np.ndarray, q_right: np.ndarray) -> np.ndarray:
@@ -73,26 +99,40 @@ def whole_body_com(body: MassModel, waist: np.ndarray, q_left: np.ndarray, q_rig
     -------
     com : array, shape (n, 3), m
     """
+    q_left, q_right = (np.atleast_2d(np.asarray(q, dtype=float)) for q in (q_left, q_right))
+    return _com_of(body, waist, [(np.cos(q), np.sin(q)) for q in (q_left, q_right)])
+
+
+def _com_of(body: MassModel, waist: np.ndarray, trig: list[tuple[np.ndarray, np.ndarray]]) -> np.ndarray:
+    """:func:`whole_body_com` from the cosines and sines of the joint angles: for the left
+    leg, then the right, a pair of arrays of shape (n, 6) in LEG_JOINTS order."""
     waist = np.atleast_2d(np.asarray(waist, dtype=float))
-    moment = waist * sum(i.mass for i in body.waist) + sum(i.mass * np.asarray(i.com) for i in body.waist)
-    for side, q in ((Side.LEFT, q_left), (Side.RIGHT, q_right)):
-        links = body.legs[side]
-        pos, rot = link_frames(q, side, waist)
-        mass = np.array([i.mass for i in links])
-        centre = np.array([i.com for i in links])  # (6, 3), each in its link frame
-        moment = moment + np.einsum("l,nli->ni", mass, pos + (rot @ centre[:, :, None])[..., 0])
-    return moment / body.total_mass
+    terms = _leg_moment_terms(body)
+    moment = sum(i.mass * np.asarray(i.com) for i in body.waist)
+    for k, (cos, sin) in enumerate(trig):
+        cos, sin = cos.T, sin.T  # joint-major: each joint's samples contiguous (as ik makes them)
+        v = list(terms[6, :, k])  # x, y, z: scalars, then arrays of shape (n,) once turned
+        for l, (_, axis) in reversed(list(enumerate(leg_chain(Side.LEFT)))):
+            i, j = [(1, 2), (2, 0), (0, 1)][axis]
+            v[i], v[j] = cos[l] * v[i] - sin[l] * v[j], sin[l] * v[i] + cos[l] * v[j]
+            v = [v[c] + terms[l, c, k] for c in range(3)]
+        moment = moment + np.stack(v, axis=-1)
+    return waist + moment / body.total_mass
 
 
 def waist_for_com(body: MassModel, com: np.ndarray, foot_left: np.ndarray, foot_right: np.ndarray, *,
                   knee_min: float, t: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
     """Waist positions whose leg IK puts the whole-body CoM on ``com``, and those joint angles.
 
-    Newton's method in three stages: the first sample, with its Jacobian (the CoM moves with
-    the waist almost as a rigid shift scaled by the share of the mass above the feet, so one
-    Jacobian shrinks the error about tenfold per iteration); every :data:`COARSE`-th sample
-    with that Jacobian; then every sample with its own Jacobian, interpolated from the coarse
-    ones, which converges in two iterations.
+    Newton's method on grids that get finer (every :data:`GRIDS`-th sample, then every
+    sample), each sample on its own until its error is below the grid's tolerance
+    (:data:`COARSE_TOLERANCE`, then :data:`COM_TOLERANCE`) after at least one step. The
+    coarsest grid starts from a standing pose, with each sample's own Jacobian at each iterate
+    (forward differences, four iterations); each finer grid starts from the cubic spline of the
+    coarser one's waist offset (waist - CoM), with the inverse Jacobians interpolated from the
+    coarsest (to about 1e-3), and takes one step, or two for a few samples. On every sample the
+    spline from every 8th leaves an error below 3e-7 m, and the step below 3e-10 m: the cost is
+    about two evaluations (IK and CoM) of every sample.
 
     Parameters
     ----------
@@ -124,44 +164,61 @@ def waist_for_com(body: MassModel, com: np.ndarray, foot_left: np.ndarray, foot_
     n = com.shape[0]
     feet = ((Side.LEFT, foot_left), (Side.RIGHT, foot_right))
 
-    def solve(w: np.ndarray, rows: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        # joint limits are checked on the solution only: an iterate on the way may pass them
-        q = np.hstack([ik(w, f[rows], side, knee_min=knee_min, t=None if t is None else t[rows], check_limits=False)
-                       for side, f in feet])
-        return whole_body_com(body, w, q[:, :6], q[:, 6:]), q
+    def solve(w: np.ndarray, rows: np.ndarray, jacobian: bool) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
+        # the CoM and joints at w, and with ``jacobian`` the inverse Jacobians by forward
+        # differences, the three displaced poses in the same call; joint limits are checked on
+        # the solution only: an iterate on the way may pass them
+        m, h = rows.size, 1e-5
+        if jacobian:
+            w, rows = np.concatenate([w] + [w + h * e for e in np.eye(3)]), np.tile(rows, 4)
+        legs = [ik(w, f[rows], side, knee_min=knee_min, t=None if t is None else t[rows], check_limits=False,
+                   return_trig=True)
+                for side, f in feet]
+        now, q = _com_of(body, w, [leg[1:] for leg in legs]), np.hstack([leg[0][:m] for leg in legs])
+        if not jacobian:
+            return now, q, None
+        now = now.reshape(4, m, 3)
+        return now[0], q, np.linalg.inv(np.stack([(now[k] - now[0]) / h for k in (1, 2, 3)], axis=-1))
 
-    def newton(rows: np.ndarray, waist: np.ndarray, step: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        for _ in range(MAX_ITERATIONS):
-            now, joints = solve(waist, rows)
-            err = com[rows] - now
-            if np.abs(err).max() < COM_TOLERANCE:
-                return waist, joints
-            waist = waist + np.einsum("...ij,...j->...i", step, err)
+    def newton(rows: np.ndarray, waist: np.ndarray, tolerance: float,
+               steps=None) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
+        # steps(i): the inverse Jacobians of rows[i]; None: each sample's own at each iterate,
+        # returned as well (those of its last iterate)
+        waist, joints = waist.copy(), np.empty((rows.size, 12))
+        own = np.empty((rows.size, 3, 3)) if steps is None else None
+        active = np.arange(rows.size)  # samples not yet on the plan
+        for iteration in range(MAX_ITERATIONS):
+            now, q, inverse = solve(waist[active], rows[active], jacobian=steps is None)
+            if own is not None:
+                own[active] = inverse
+            err = com[rows[active]] - now
+            # every sample takes a step: stopping those already within tolerance would leave
+            # neighbours a step apart, a residual that is small but not smooth
+            done = (np.abs(err).max(axis=1) < tolerance) & (iteration > 0)
+            joints[active[done]] = q[done]
+            active, err = active[~done], err[~done]
+            if not active.size:
+                return waist, joints, own
+            step = own[active] if steps is None else steps(active)
+            waist[active] += np.einsum("nij,nj->ni", step, err)
         i = int(np.abs(err).max(axis=1).argmax())
-        raise GaitError(f"sample {rows[i]}: the model's CoM stays {1e3 * np.abs(err[i]).max():.3g} mm off "
+        raise GaitError(f"sample {rows[active[i]]}: the model's CoM stays {1e3 * np.abs(err[i]).max():.3g} mm off "
                         f"the plan after {MAX_ITERATIONS} iterations of the waist")
 
-    def inverse_jacobian(rows: np.ndarray, waist: np.ndarray) -> np.ndarray:
-        h = 1e-5
-        base, _ = solve(waist, rows)
-        jac = np.stack([(solve(waist + h * e, rows)[0] - base) / h for e in np.eye(3)], axis=-1)
-        return np.linalg.inv(jac)
+    def grid(every: int) -> np.ndarray:
+        return np.unique(np.r_[np.arange(0, n, every), n - 1])
 
-    # The first sample from a reachable pose (hips half a thigh above the CoM), with its own
-    # Jacobian, which then serves every sample; then every COARSE-th sample; then all, starting
-    # from the waist offset interpolated by a cubic spline. The residual must be smooth as well
-    # as small: the inverse dynamics differentiates the waist twice, and a 1e-6 m kink between
-    # two samples 1 ms apart is an acceleration of 1 m/s^2.
-    first = np.array([0])
-    waist = com[first] + np.array([0.0, 0.0, GEOMETRY.thigh / 2])
-    step = inverse_jacobian(first, waist)[0]
-    waist, _ = newton(first, waist, step)
-    coarse = np.unique(np.r_[np.arange(0, n, COARSE), n - 1])
-    waist, _ = newton(coarse, com[coarse] + (waist - com[first]), step)
-    # each sample's own Jacobian (interpolated), for the last stage to converge in two steps
-    steps = interp1d(coarse, inverse_jacobian(coarse, waist), axis=0)(np.arange(n))
-    offset = CubicSpline(coarse, waist - com[coarse])(np.arange(n))
-    waist, joints = newton(np.arange(n), com + offset, steps)
+    # The coarsest grid from a reachable pose (hips half a thigh above the CoM). The residual
+    # must be smooth as well as small: the inverse dynamics differentiates the waist twice,
+    # and a 1e-6 m kink between two samples 1 ms apart is an acceleration of 1 m/s^2.
+    rows = grid(GRIDS[0])
+    waist, _, inverse = newton(rows, com[rows] + np.array([0.0, 0.0, GEOMETRY.thigh / 2]), COARSE_TOLERANCE)
+    jacobians = CubicSpline(rows, inverse)
+    for finer in [grid(every) for every in GRIDS[1:]] + [np.arange(n)]:
+        start = com[finer] + CubicSpline(rows, waist - com[rows])(finer)
+        tolerance = COM_TOLERANCE if finer.size == n else COARSE_TOLERANCE
+        waist, joints, _ = newton(finer, start, tolerance, lambda i, at=finer: jacobians(at[i]))
+        rows = finer
     for i, (side, _) in enumerate(feet):
         check_joint_limits(joints[:, 6 * i:6 * i + 6], side, t)
     return waist, joints

@@ -24,19 +24,6 @@ from evopolctl.coman import GEOMETRY, LEG_JOINTS, LegGeometry, Side, joint_limit
 from evopolctl.errors import GaitError
 
 
-def _rot(axis: int, angle: np.ndarray) -> np.ndarray:
-    """Rotations about a coordinate axis (0 x, 1 y, 2 z), shape (n, 3, 3)."""
-    c, s = np.cos(angle), np.sin(angle)
-    i, j = [(1, 2), (2, 0), (0, 1)][axis]
-    r = np.zeros(np.shape(angle) + (3, 3))
-    r[..., axis, axis] = 1.0
-    r[..., i, i] = c
-    r[..., j, j] = c
-    r[..., i, j] = -s
-    r[..., j, i] = s
-    return r
-
-
 def _turn(r: np.ndarray, axis: int, angle: np.ndarray) -> np.ndarray:
     """``r @ _rot(axis, angle)`` by columns, shape (n, 3, 3): two columns mix, one stays."""
     c, s = np.cos(angle)[:, None], np.sin(angle)[:, None]
@@ -48,8 +35,10 @@ def _turn(r: np.ndarray, axis: int, angle: np.ndarray) -> np.ndarray:
     return out
 
 
-def _apply(r: np.ndarray, v) -> np.ndarray:
-    """Rotate vectors: (n, 3, 3) times (3,) or (n, 3) -> (n, 3)."""
+def _apply(r: np.ndarray | None, v) -> np.ndarray:
+    """Rotate vectors: (n, 3, 3) times (3,) or (n, 3) -> (n, 3); None is no rotation (v as it is)."""
+    if r is None:
+        return np.asarray(v, dtype=float)
     return np.einsum("nij,nj->ni", r, np.broadcast_to(v, r.shape[:-1]))
 
 
@@ -69,6 +58,15 @@ class LegChain(NamedTuple):
 
 #: The leg's links in chain order, each entered through the joint of LEG_JOINTS at the same place.
 LEG_LINKS: tuple[str, ...] = ("hip_motor", "thigh_upper", "thigh_lower", "shank", "foot_motor", "foot")
+
+
+def leg_chain(side: Side, geometry: LegGeometry = GEOMETRY) -> tuple[tuple[tuple[float, float, float], int], ...]:
+    """Each link of :data:`LEG_LINKS`: its joint's offset from the previous link's frame (the
+    waist's for the first), m, and its joint's axis (0 x, 1 y, 2 z)."""
+    g, s = geometry, side.sign
+    return (((0.0, s * g.hip_pitch_y, 0.0), 1), ((0.0, s * g.hip_roll_y, 0.0), 0),
+            ((0.0, 0.0, -g.roll_to_yaw_z), 2), ((0.0, 0.0, -g.yaw_to_knee_z), 1),
+            ((0.0, 0.0, -g.shank), 0), ((0.0, 0.0, 0.0), 1))
 
 
 def link_frames(
@@ -102,15 +100,10 @@ def link_frames(
     """
     q = np.atleast_2d(np.asarray(q, dtype=float))
     n = q.shape[0]
-    g, s = geometry, side.sign
-    # (offset from the previous link's frame, axis) per link
-    chain = (((0.0, s * g.hip_pitch_y, 0.0), 1), ((0.0, s * g.hip_roll_y, 0.0), 0),
-             ((0.0, 0.0, -g.roll_to_yaw_z), 2), ((0.0, 0.0, -g.yaw_to_knee_z), 1),
-             ((0.0, 0.0, -g.shank), 0), ((0.0, 0.0, 0.0), 1))
     pos, rot = np.empty((n, 6, 3)), np.empty((n, 6, 3, 3))
     p = np.zeros((n, 3)) if waist_pos is None else np.asarray(waist_pos, dtype=float)
     r = _frames(n, waist_rot)
-    for i, (offset, axis) in enumerate(chain):
+    for i, (offset, axis) in enumerate(leg_chain(side, geometry)):
         p = p + _apply(r, offset)
         r = _turn(r, axis, q[:, i])
         pos[:, i], rot[:, i] = p, r
@@ -146,8 +139,13 @@ def ik(
     t: np.ndarray | None = None,
     check_limits: bool = True,
     geometry: LegGeometry = GEOMETRY,
-) -> np.ndarray:
+    return_trig: bool = False,
+) -> np.ndarray | tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Inverse kinematics of one leg: joint angles that put the sole at ``foot_pos``.
+
+    Every angle's cosine and sine follow from the pose algebraically, and the angle from them
+    by ``arctan2``: numpy's float64 ``cos`` and ``sin`` are 5 to 10 times slower than
+    ``arctan2``, and a caller that needs them (the walking planner's CoM) gets them here.
 
     Parameters
     ----------
@@ -164,11 +162,15 @@ def ik(
         Sample times, s, named in error messages.
     check_limits : bool
         Refuse joint angles outside :func:`evopolctl.coman.joint_limits`.
+    return_trig : bool
+        Return the angles' cosines and sines as well.
 
     Returns
     -------
     q : array, shape (n, 6)
         Joint angles in LEG_JOINTS order, rad.
+    cos, sin : arrays, shape (n, 6)
+        With ``return_trig``: their cosines and sines.
 
     Raises
     ------
@@ -181,12 +183,15 @@ def ik(
     n = waist_pos.shape[0]
     g = geometry
     l1, l2 = g.thigh, g.shank
-    rw, rf = _frames(n, waist_rot), _frames(n, foot_rot)
+    # None stays None: the walking planner's upright waist and flat feet skip every rotation
+    rw = None if waist_rot is None else np.asarray(waist_rot, dtype=float)
+    rf = None if foot_rot is None else np.asarray(foot_rot, dtype=float)
     hip = waist_pos + _apply(rw, [0.0, side.sign * g.hip_y, 0.0])
     ankle = foot_pos + _apply(rf, [0.0, 0.0, g.ankle_to_sole])
-    r = np.einsum("nji,nj->ni", rf, hip - ankle)  # ankle -> hip in the foot frame
+    r = hip - ankle if rf is None else np.einsum("nji,nj->ni", rf, hip - ankle)  # ankle -> hip in the foot frame
+    rx, ry, rz = np.ascontiguousarray(r.T)  # whole rows: the arithmetic below runs on contiguous memory
 
-    d = np.linalg.norm(r, axis=1)
+    d = np.sqrt(rx * rx + ry * ry + rz * rz)
     d_max = np.sqrt(l1**2 + l2**2 + 2 * l1 * l2 * np.cos(knee_min))
     d_min = abs(l1 - l2)
     bad = (d > d_max) | (d < d_min)
@@ -194,27 +199,42 @@ def ik(
         i = int(np.argmax(bad))
         raise GaitError(f"{_where(i, t, side)}: ankle out of reach: hip-ankle distance {d[i]:.5f} m "
                         f"outside [{d_min:.5f}, {d_max:.5f}] m (knee flexion at least {knee_min:g} rad)")
-    knee = np.arccos(np.clip((d**2 - l1**2 - l2**2) / (2 * l1 * l2), -1.0, 1.0))
+    cos_knee = np.clip((d * d - l1**2 - l2**2) / (2 * l1 * l2), -1.0, 1.0)
+    sin_knee = np.sqrt(1.0 - cos_knee * cos_knee)  # the flexed branch: knee in [0, pi]
     # v: ankle -> hip in the frame after the ankle roll, (-l1 sin knee, 0, l1 cos knee + l2).
-    vx, vz = -l1 * np.sin(knee), l1 * np.cos(knee) + l2
-    sin_roll = r[:, 1] / vz
+    vx, vz = -l1 * sin_knee, l1 * cos_knee + l2
+    sin_roll = ry / vz
     bad = np.abs(sin_roll) > 1.0
     if np.any(bad):
         i = int(np.argmax(bad))
-        raise GaitError(f"{_where(i, t, side)}: ankle out of reach: the hip lies {r[i, 1]:.5f} m to the side "
+        raise GaitError(f"{_where(i, t, side)}: ankle out of reach: the hip lies {ry[i]:.5f} m to the side "
                         f"of the foot, more than the leg's {vz[i]:.5f} m allow")
-    ankle_roll = np.arcsin(sin_roll)
-    ankle_pitch = np.arctan2(vx, vz * np.cos(ankle_roll)) - np.arctan2(r[:, 0], r[:, 2])
-    ankle_pitch = (ankle_pitch + np.pi) % (2 * np.pi) - np.pi
-    # Hip: R_y(pitch) R_x(roll) R_z(yaw) = Rw^T Rf R_y(-ankle_pitch) R_x(-ankle_roll) R_y(-knee).
-    m = (np.swapaxes(rw, 1, 2) @ rf @ _rot(1, -ankle_pitch) @ _rot(0, -ankle_roll) @ _rot(1, -knee))
-    hip_roll = np.arctan2(-m[:, 1, 2], np.hypot(m[:, 1, 0], m[:, 1, 1]))
-    hip_yaw = np.arctan2(m[:, 1, 0], m[:, 1, 1])
-    hip_pitch = np.arctan2(m[:, 0, 2], m[:, 2, 2])
-    q = np.column_stack([hip_pitch, hip_roll, hip_yaw, knee, ankle_roll, ankle_pitch])
+    cos_roll = np.sqrt(1.0 - sin_roll * sin_roll)  # |ankle roll| < pi / 2
+    # ankle pitch = a - b with a = atan2(vx, vz cos roll), b = atan2(rx, rz)
+    vzc = vz * cos_roll
+    norm = np.sqrt((vx * vx + vzc * vzc) * (rx * rx + rz * rz))
+    cp, sp = (vzc * rz + vx * rx) / norm, (vx * rz - vzc * rx) / norm
+    cr, sr, ck, sk = cos_roll, sin_roll, cos_knee, sin_knee
+    # Hip: R_y(pitch) R_x(roll) R_z(yaw) = Rw^T Rf B, B = R_y(-ankle_pitch) R_x(-ankle_roll) R_y(-knee),
+    # of which the angles need row 1 and column 2
+    m = {(1, 0): sr * sk, (1, 1): cr, (1, 2): sr * ck, (0, 2): -cp * sk - sp * cr * ck, (2, 2): -sp * sk + cp * cr * ck}
+    if rw is not None or rf is not None:
+        m.update({(0, 0): cp * ck - sp * cr * sk, (0, 1): sp * sr, (2, 0): sp * ck + cp * cr * sk, (2, 1): -cp * sr})
+        rel = _frames(n, rf) if rw is None else np.swapaxes(rw, 1, 2) @ _frames(n, rf)
+        full = rel @ np.stack([m[i, j] for i in range(3) for j in range(3)], axis=-1).reshape(n, 3, 3)
+        m = {key: full[:, key[0], key[1]] for key in m}
+    # R_y(p) R_x(r) R_z(y) has row 1 (cos r sin y, cos r cos y, -sin r) and column 2
+    # (sin p cos r, -sin r, cos p cos r), with cos r >= 0 on the IK's branch
+    roll_cos = np.sqrt(m[1, 0] ** 2 + m[1, 1] ** 2)
+    pitch_norm = np.sqrt(m[0, 2] ** 2 + m[2, 2] ** 2)
+    roll_norm = np.sqrt(roll_cos ** 2 + m[1, 2] ** 2)
+    # built joint-major, (6, n), returned transposed: the CoM's recursion reads them by joint
+    cos = np.stack([m[2, 2] / pitch_norm, roll_cos / roll_norm, m[1, 1] / roll_cos, ck, cr, cp]).T
+    sin = np.stack([m[0, 2] / pitch_norm, -m[1, 2] / roll_norm, m[1, 0] / roll_cos, sk, sr, sp]).T
+    q = np.arctan2(sin, cos)
     if check_limits:
         check_joint_limits(q, side, t)
-    return q
+    return (q, cos, sin) if return_trig else q
 
 
 def check_joint_limits(q: np.ndarray, side: Side, t: np.ndarray | None = None) -> None:

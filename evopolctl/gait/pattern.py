@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import lru_cache
 
 import numpy as np
 from scipy.spatial import ConvexHull
@@ -12,7 +13,7 @@ from evopolctl.gait.com_height import com_height, nominal_policy
 from evopolctl.gait.footsteps import foot_trajectories, plan_footsteps, zmp_reference
 from evopolctl.gait.body import LOWER_BODY, MassModel, waist_for_com
 from evopolctl.gait.params import GaitParams
-from evopolctl.gait.phases import build_timeline
+from evopolctl.gait.phases import Timeline, build_timeline
 from evopolctl.gait.zmp import solve_com
 from evopolctl.policy import SplinePolicy
 
@@ -132,6 +133,22 @@ class GaitPattern:
         }
 
 
+@lru_cache(maxsize=8)
+def _layout(params: GaitParams) -> tuple[Timeline, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """What no policy changes, made once per ``params`` (a learning run plans hundreds of gaits
+    with the same): the timeline, the sample times ``t`` (n,), s, the ZMP reference (n, 2), the
+    sole points of both feet (n, 3) each, m, and the contacts (n, 2). The arrays are shared by
+    every pattern of ``params``, so they are read-only."""
+    timeline = build_timeline(params)
+    n = int(np.floor(timeline.total / params.dt + 1e-9)) + 1
+    t = np.arange(n) * params.dt
+    feet = plan_footsteps(params, timeline)
+    arrays = (t, zmp_reference(feet, timeline, t), *foot_trajectories(feet, timeline, t, params.swing_clearance))
+    for a in arrays:
+        a.flags.writeable = False
+    return (timeline, *arrays)
+
+
 def plan_gait(params: GaitParams, policy: SplinePolicy | None = None, body: MassModel = LOWER_BODY) -> GaitPattern:
     """Plan a whole gait: phases, footsteps, ZMP reference, CoM, feet and joint references.
 
@@ -151,14 +168,8 @@ def plan_gait(params: GaitParams, policy: SplinePolicy | None = None, body: Mass
         The policy is unusable, the ZMP system loses diagonal dominance, or the IK cannot reach
         a pose within the joint limits (the message names the sample and the leg).
     """
-    timeline = build_timeline(params)
+    timeline, t, zmp, foot_left, foot_right, contact = _layout(params)
     dt = params.dt
-    n = int(np.floor(timeline.total / dt + 1e-9)) + 1
-    t = np.arange(n) * dt
-    feet = plan_footsteps(params, timeline)
-    zmp = zmp_reference(feet, timeline, t)
-    foot_left, foot_right, contact = foot_trajectories(feet, timeline, t, params.swing_clearance)
-
     z, _, zdd = com_height(t, params, timeline, nominal_policy(params) if policy is None else policy)
     # The robot is at rest on its ZMP at both ends (long waits make the boundary immaterial).
     xy = solve_com(zmp, z, zdd, dt, zmp[0], zmp[-1])

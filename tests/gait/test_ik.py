@@ -9,11 +9,24 @@ from hypothesis import strategies as st
 from evopolctl.coman import GEOMETRY as G
 from evopolctl.coman import LEG_JOINTS, Side, joint_limits
 from evopolctl.errors import GaitError
-from evopolctl.gait.ik import _rot, fk, ik
+from evopolctl.gait.ik import fk, ik
 from evopolctl.gait.params import GaitParams
 from evopolctl.gait.pattern import plan_gait
 
 LEG = G.thigh + G.shank + G.ankle_to_sole
+
+
+def _rot(axis: int, angle: np.ndarray) -> np.ndarray:
+    """Rotations about a coordinate axis (0 x, 1 y, 2 z), shape (n, 3, 3)."""
+    c, s = np.cos(angle), np.sin(angle)
+    i, j = [(1, 2), (2, 0), (0, 1)][axis]
+    r = np.zeros(np.shape(angle) + (3, 3))
+    r[..., axis, axis] = 1.0
+    r[..., i, i] = c
+    r[..., j, j] = c
+    r[..., i, j] = -s
+    r[..., j, i] = s
+    return r
 
 
 def _limits(side, knee_min=0.05):
@@ -130,3 +143,28 @@ def test_plan_gait_refuses_a_height_beyond_reach_naming_sample_and_leg():
     params = GaitParams(height_max=0.40, nominal_height=0.40, wait_1=0.1, initialization=0.1, wait_2=0.2, n_cycles=1)
     with pytest.raises(GaitError, match=r"sample 0 \(t = 0\.000 s\), left leg: ankle out of reach"):
         plan_gait(params)
+
+
+
+def _assert_trig_of_angles(*args):
+    angles, cos, sin = ik(*args, return_trig=True)
+    np.testing.assert_allclose(cos, np.cos(angles), rtol=0, atol=1e-14)
+    np.testing.assert_allclose(sin, np.sin(angles), rtol=0, atol=1e-14)
+
+
+@settings(max_examples=20, deadline=None)
+@given(seed=st.integers(0, 2**32 - 1), side=st.sampled_from(list(Side)))
+def test_ik_returns_the_cosines_and_sines_of_its_angles_for_rotated_waist_and_foot(seed, side):
+    rng = np.random.default_rng(seed)
+    lims = _limits(side)
+    q = rng.uniform(lims[:, 0], lims[:, 1], size=(50, 6))
+    waist = rng.uniform(-1.0, 1.0, (50, 3))
+    waist_rot = _rot(2, rng.uniform(-np.pi, np.pi, 50)) @ _rot(0, rng.uniform(-0.5, 0.5, 50))
+    chain = fk(q, side, waist, waist_rot)
+    _assert_trig_of_angles(waist, chain.sole, side, waist_rot, chain.foot_rot)
+
+
+def test_ik_returns_the_cosines_and_sines_of_its_angles_for_the_planners_upright_waist_and_flat_feet(short_params):
+    g = plan_gait(short_params)
+    _assert_trig_of_angles(g.waist, g.foot_left, Side.LEFT)
+    _assert_trig_of_angles(g.waist, g.foot_right, Side.RIGHT)

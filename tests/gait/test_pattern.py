@@ -5,7 +5,7 @@ from pathlib import Path
 
 import numpy as np
 
-from evopolctl.gait.body import LOWER_BODY, whole_body_com
+from evopolctl.gait.body import COM_TOLERANCE, LOWER_BODY, whole_body_com
 import pytest
 
 from evopolctl.coman import JOINT_NAMES, Side
@@ -33,6 +33,17 @@ def test_fields_and_shapes(short_params):
     np.testing.assert_allclose(whole_body_com(LOWER_BODY, g.waist, g.joints[:, :6], g.joints[:, 6:]), g.com,
                                rtol=0, atol=1e-6)
     np.testing.assert_allclose(g.foot_size, [0.20, 0.10])
+
+
+def test_the_models_com_is_on_the_plan_within_com_tolerance_and_its_error_is_smooth(short_params, wavy_policy):
+    # Smooth: the inverse dynamics differentiates the waist twice, and an error that jumps by
+    # COM_TOLERANCE between samples 1 ms apart is an acceleration of 1e-3 m/s^2 (which moved
+    # the walking energy by 0.15 %).
+    for policy in (None, wavy_policy):
+        g = plan_gait(short_params, policy)
+        err = whole_body_com(LOWER_BODY, g.waist, g.joints[:, :6], g.joints[:, 6:]) - g.com
+        assert np.abs(err).max() < COM_TOLERANCE
+        assert np.abs(np.diff(err, 2, axis=0)).max() / g.dt**2 < 2e-4
 
 
 def test_joints_follow_joint_names_order(short_params):
