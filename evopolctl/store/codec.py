@@ -2,23 +2,30 @@
 
 Traces
 ------
-A trace is stored as its little-endian, C-ordered bytes under one of two codecs:
+A trace is stored as its little-endian, C-ordered bytes under one of these codecs:
 
 ``raw``
     The array's bytes as they are: ``np.frombuffer(data, dtype).reshape(shape)``.
+``blosc``
+    The bytes compressed by Blosc (numcodecs' ``Blosc``, zstd at level 1, byte shuffle of the
+    item size): ``np.frombuffer(Blosc().decode(data), dtype).reshape(shape)``.
+``blosc-delta``
+    For an integer or float trace of shape ``(n, ...)``: its values' bit patterns as
+    little-endian signed integers of the same size, channel by channel (shape ``(m, n)``, ``m``
+    the product of ``shape[1:]``), each channel's differences along its ``n`` samples taken
+    twice (each time keeping the first value as it is, and wrapping around on overflow), then
+    compressed as ``blosc``. Decoding sums each channel twice (``np.cumsum`` in the integer type).
 ``shuffle-zlib``
-    The bytes split into ``itemsize`` planes (byte 0 of every element, then byte 1, ...),
-    each plane either zlib-compressed (level 1) or kept raw. The payload is ``itemsize``
-    little-endian uint32 plane lengths, then the planes in order; a plane whose length equals
-    the number of elements is raw, a shorter one is zlib.
+    Written by evopolctl 0.1, read only: the bytes split into ``itemsize`` planes (byte 0 of
+    every element, then byte 1, ...), each either zlib-compressed or kept raw; the payload is
+    ``itemsize`` little-endian uint32 plane lengths, then the planes in order; a plane whose
+    length equals the number of elements is raw, a shorter one is zlib.
 
-Writing a byte to the database costs about as much as compressing it at zlib's fastest level,
-so compression pays only on strongly compressible bytes. Those are the high-order planes of
-smooth or small-valued data (sign, exponent, leading mantissa bits; an integer's sign
-extension), which zlib also compresses fastest. The encoder therefore tries planes from the
-most significant down, judges each on a 1 KiB sample, and stops at the first that does not
-pay: the low-order mantissa planes of measured signals are noise. When no plane pays, the
-trace is stored ``raw``.
+Sampled signals change little from one sample to the next, so their second differences have
+mostly zero high-order bytes, which the byte shuffle lines up for the compressor: a walking
+rollout's float32 traces shrink 2.6 times (to 93 kB), against 1.6 times for ``shuffle-zlib``.
+Where a trace's first samples do not compress (noise), it is stored ``raw`` without trying the
+rest, as compressing costs about as much as writing the bytes.
 
 The checksum (``crc32:`` and 8 hex digits) covers the logical little-endian bytes, before any
 codec, so a read verifies the whole path from ``record()`` to ``traces()``. CRC-32 is meant
@@ -35,22 +42,29 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
+from numcodecs import Blosc
 
 from evopolctl.errors import StoreError, StoreInputError
 from evopolctl.store.errors import TraceCorrupted
 
 RAW = "raw"
+BLOSC = "blosc"
+BLOSC_DELTA = "blosc-delta"
 SHUFFLE_ZLIB = "shuffle-zlib"
 
 #: Numeric dtype kinds a trace may have: bool, signed and unsigned int, float, complex.
 TRACE_KINDS = "biufc"
+#: Kinds whose second differences compress (as integers of the same size).
+_DELTA_KINDS = "iuf"
 
-_LEVEL = 1
-#: A plane is compressed when its sample shrinks below this fraction (see the module doc).
-_PAYS = 0.25
-#: The sample: this many blocks of this many bytes, spread over the plane.
-_SAMPLE_BLOCKS, _SAMPLE_BLOCK = 4, 256
-_SAMPLE = _SAMPLE_BLOCKS * _SAMPLE_BLOCK
+_COMPRESSOR = Blosc(cname="zstd", clevel=1, shuffle=Blosc.SHUFFLE)
+#: Judges whether a trace compresses: lz4 takes 8 us on 4 kB, zstd 26 us.
+_PROBE_COMPRESSOR = Blosc(cname="lz4", clevel=1, shuffle=Blosc.SHUFFLE)
+#: Traces of fewer bytes are stored raw: compression cannot pay for its header.
+_SMALL = 256
+#: A trace is compressed when its first samples, this many bytes, shrink below this fraction
+#: under the probe's lz4 (random samples: 0.96 to 1.0; a walking rollout's traces: 0.88 at most).
+_PROBE, _PAYS = 4096, 0.92
 
 
 @dataclass(frozen=True)
@@ -86,11 +100,8 @@ def encode_trace(label: str, value: Any) -> EncodedTrace:
             "traces are bool, int, uint, float or complex arrays"
         )
     array = array.astype(array.dtype.newbyteorder("<"), order="C", copy=False)  # keeps 0-d
-    checksum = _checksum(array)
-    payload = _shuffle_zlib(array)
-    if payload is None:
-        return EncodedTrace(array.dtype.str, array.shape, RAW, array.tobytes(), checksum)
-    return EncodedTrace(array.dtype.str, array.shape, SHUFFLE_ZLIB, payload, checksum)
+    codec, data = _compress(array)
+    return EncodedTrace(array.dtype.str, array.shape, codec, data, _checksum(array))
 
 
 def decode_trace(
@@ -110,12 +121,16 @@ def decode_trace(
         n = math.prod(shape)
         if codec == RAW:
             array = np.frombuffer(data, dt)
+        elif codec == BLOSC:
+            array = _decompress(data, n * dt.itemsize).view(dt)
+        elif codec == BLOSC_DELTA:
+            array = _undo_differences(_decompress(data, n * dt.itemsize).view(_as_int(dt)), dt, shape)
         elif codec == SHUFFLE_ZLIB:
             array = _unshuffle_zlib(data, dt, n)
         else:
             raise ValueError(f"unknown codec {codec!r}")
         array = array.reshape(shape)
-    except (ValueError, TypeError, struct.error, zlib.error) as exc:
+    except (ValueError, TypeError, RuntimeError, struct.error, zlib.error) as exc:
         raise TraceCorrupted(f"{label} does not decode: {exc}") from exc
     if _checksum(array) != checksum:
         raise TraceCorrupted(f"{label} fails its checksum: the stored bytes are corrupt")
@@ -126,39 +141,61 @@ def _checksum(array: np.ndarray) -> str:
     return f"crc32:{zlib.crc32(array.data if array.size else b''):08x}"
 
 
-def _shuffle_zlib(array: np.ndarray) -> bytes | None:
-    """The ``shuffle-zlib`` payload of a contiguous little-endian array; None if none pays."""
-    itemsize, n = array.dtype.itemsize, array.size
-    if n < _SAMPLE_BLOCK:
-        return None  # too small for compression to matter
-    planes = array.reshape(-1).view(np.uint8).reshape(n, itemsize).T
-    packed: list[bytes] = []  # of the most significant planes, highest first
-    for k in reversed(range(itemsize)):  # little-endian: the most significant byte is last
-        plane = _compress_if_pays(planes[k].tobytes())
-        if plane is None:
-            break
-        packed.append(plane)
-    if not packed:
-        return None
-    n_raw = itemsize - len(packed)
-    lengths = [n] * n_raw + [len(p) for p in reversed(packed)]
-    return b"".join([
-        struct.pack(f"<{itemsize}I", *lengths),
-        np.ascontiguousarray(planes[:n_raw]).tobytes(),
-        *reversed(packed),
-    ])
+def _as_int(dt: np.dtype) -> np.dtype:
+    return np.dtype(f"<i{dt.itemsize}")
 
 
-def _compress_if_pays(plane: bytes) -> bytes | None:
-    if len(plane) <= _SAMPLE:
-        packed = zlib.compress(plane, _LEVEL)
-        return packed if len(packed) < _PAYS * len(plane) else None
-    step = (len(plane) - _SAMPLE_BLOCK) // (_SAMPLE_BLOCKS - 1)
-    sample = b"".join(plane[i * step:i * step + _SAMPLE_BLOCK] for i in range(_SAMPLE_BLOCKS))
-    if len(zlib.compress(sample, _LEVEL)) >= _PAYS * _SAMPLE:
-        return None
-    packed = zlib.compress(plane, _LEVEL)
-    return packed if len(packed) < len(plane) else None
+def _compress(array: np.ndarray) -> tuple[str, bytes]:
+    """The codec and payload of a contiguous little-endian array (see the module doc)."""
+    if array.nbytes < _SMALL:
+        return RAW, array.tobytes()
+    delta = array.dtype.kind in _DELTA_KINDS and array.ndim >= 1
+    transform = _differences if delta else np.ascontiguousarray
+    # the probe: the first samples that fill _PROBE bytes, transformed as the whole would be
+    probe = transform(array[:-(-_PROBE // array[0].nbytes)] if array.ndim else array)
+    if len(_PROBE_COMPRESSOR.encode(probe)) >= _PAYS * probe.nbytes:
+        return RAW, array.tobytes()
+    data = _COMPRESSOR.encode(transform(array))
+    return ((BLOSC_DELTA if delta else BLOSC), data) if len(data) < array.nbytes else (RAW, array.tobytes())
+
+
+def _decompress(data: bytes, nbytes: int) -> np.ndarray:
+    """The ``nbytes`` bytes a Blosc frame holds, as uint8.
+
+    The header (16 bytes: version, format, flags, type size, then little-endian uint32 sizes:
+    uncompressed, block, compressed) must agree with the trace's size and the frame's length
+    before it is decoded into an array of that size: a damaged size made numcodecs fail with a
+    SystemError instead of an error of the codec.
+    """
+    if len(data) < 16:
+        raise ValueError("the Blosc frame is shorter than its header")
+    size, _, compressed = struct.unpack_from("<3I", data, 4)
+    if size != nbytes or compressed != len(data):
+        raise ValueError(f"the Blosc header says {size} bytes in {compressed}, the trace has "
+                         f"{nbytes} in {len(data)}")
+    out = np.empty(nbytes, np.uint8)
+    _COMPRESSOR.decode(data, out=out)
+    return out
+
+
+def _differences(array: np.ndarray) -> np.ndarray:
+    """``blosc-delta``'s integers of an array of shape (n, ...): shape (m, n), each channel's
+    differences taken twice."""
+    # a copy always (for one channel the transpose is contiguous already): the diffs are in place
+    channels = np.array(array.view(_as_int(array.dtype)).reshape(array.shape[0], -1).T, order="C")
+    for _ in range(2):
+        channels[:, 1:] = np.diff(channels, axis=1)  # wraps around, so the sums restore the bits
+    return channels
+
+
+def _undo_differences(flat: np.ndarray, dt: np.dtype, shape: tuple[int, ...]) -> np.ndarray:
+    """The array of dtype ``dt`` and ``shape`` (n, ...) whose :func:`_differences` are ``flat``
+    (signed integers, shape (m * n,)); returned with shape (n, m)."""
+    n = shape[0]
+    channels = flat.reshape(-1, n)
+    for _ in range(2):
+        channels = np.cumsum(channels, axis=1, dtype=flat.dtype)
+    return np.ascontiguousarray(channels.T).view(dt)
 
 
 def _unshuffle_zlib(data: bytes, dt: np.dtype, n: int) -> np.ndarray:
