@@ -1,7 +1,9 @@
-"""The speed table of issue 13, each row against its baseline measured in the same process.
+"""The speed table of issues 13 and 24, each row against its baseline measured in the same process.
 
     python benchmarks/bench_speed.py [--quick] [--rollouts N] [--repeat R]
 
+0. ``plan``: ``plan_gait`` of runs/walking-sim.toml (the constant nominal height), median of
+   20, against one bare ``mujoco.rollout`` of the same walk (below), interleaved.
 1. ``rollout``: one walking rollout of runs/walking-sim.toml (``MujocoExecutor.run`` of the
    constant nominal height: feed-forward, physics, measurement) against one
    ``mujoco.rollout.rollout`` call of the same model, initial state and controls; interleaved,
@@ -9,7 +11,9 @@
 2. ``learn``: ``evopolctl.loop.learn`` of runs/walking-sim.toml, its first ``N`` rollouts
    (all 180 with ``--rollouts 180``) into a fresh SQLite store, against ``N`` bare rollouts
    (``mujoco.rollout`` of the nominal controls); the loop's time is split into planning,
-   execution, judging (traces kept), ``store.record`` and the rest (learner, progress).
+   execution, judging (traces kept), ``store.record`` and the rest (learner, progress); and
+   the store's size: the SQLite file (and its WAL) per rollout, times 180 for a whole run,
+   against the traces' own bytes.
 3. ``store``: ``RolloutStore.record`` of 26 knots + 6 x 16 000 random float64 traces + a
    PoWER-sized learner state, against one Optuna trial (RDBStorage on a SQLite file, 26
    ``suggest_float``, ``tell``; RandomSampler, so the trial is storage-bound). Optuna comes
@@ -26,6 +30,7 @@ from __future__ import annotations
 
 import argparse
 import os
+import sqlite3
 import tempfile
 import time
 from pathlib import Path
@@ -49,8 +54,11 @@ RUNS = Path(__file__).resolve().parents[1] / "runs"
 WALKING = RUNS / "walking-sim.toml"
 #: A RAM-backed folder for the store row without the disk (skipped where there is none).
 RAM_DISK = "/dev/shm"
-#: The issue's aims: at most these ratios (store: at least).
-AIMS = {"rollout": 1.3, "learn": 1.6, "store_mean": 50.0}
+#: The issues' aims: at most these ratios (store_mean: at least); planning in ms, the store's
+#: size in MB per 180-rollout walking run.
+AIMS = {"plan_ms": 20.0, "rollout": 1.3, "learn": 1.6, "store_mean": 50.0, "store_mb_per_180": 12.0}
+#: Plans timed for the ``plan`` row, and bare rollouts interleaved with them.
+PLANS, PLAN_BASELINES = 20, 5
 
 
 def stats(seconds) -> dict:
@@ -81,6 +89,20 @@ def timed(f, *args) -> tuple[float, float]:
     wall, cpu = time.perf_counter(), time.process_time()
     f(*args)
     return time.perf_counter() - wall, time.process_time() - cpu
+
+
+def bench_plan(task: WalkingTask, bare: Bare) -> dict:
+    policy = SplinePolicy(task.initial(4)[0], cyclic=True)
+    task.plan(policy)  # warm-up: imports, and the plan's policy-independent part (cached)
+    plans, base = [], []
+    for i in range(PLANS):
+        plans.append(timed(task.plan, policy))
+        if i % (PLANS // PLAN_BASELINES) == 0:
+            base.append(bare.run())
+    (wall, cpu), (bare_wall, _) = zip(*plans), zip(*base)
+    doc = {"plan_gait": stats(wall), "plan_gait_cpu": stats(cpu), "mujoco_rollout": stats(bare_wall)}
+    doc["ratio_median"] = doc["plan_gait"]["median_s"] / doc["mujoco_rollout"]["median_s"]
+    return doc
 
 
 def bench_rollout(task: WalkingTask, bare: Bare, repeat: int) -> dict:
@@ -121,21 +143,35 @@ def bench_learn(n_rollouts: int, folder: Path) -> dict:
     task = WalkingTask(experiment.task)
     parts = {name: _Timed(task, name) for name in ("plan", "judge")}
     parts["execute"] = _Timed(task.executor, "run")
-    with RolloutStore(str(folder / "learn.db")) as store:
+    db = folder / "learn.db"
+    with RolloutStore(str(db)) as store:
         parts["record"] = _Timed(store, "write")  # the loop commits each rollout with store.write
         run = start_run(store, experiment)
         loop_s, loop_cpu = timed(learn_with_progress, store, run, experiment, task, n_rollouts)
         assert store.get_run(run.run_id).n_rollouts == n_rollouts
+        trace_bytes = sum(a.nbytes for a in store.traces(run.run_id, 0).values())
+    size = store_size(db, n_rollouts, trace_bytes)
     bare = Bare(task)
     bare_wall, bare_cpu = zip(*(bare.run() for _ in range(n_rollouts)))
     split = {name: p.total for name, p in parts.items()}
     split["rest"] = loop_s - sum(split.values())
     doc = {"rollouts": n_rollouts, "loop_s": loop_s, "loop_cpu_s": loop_cpu, "bare_rollouts_s": float(sum(bare_wall)),
            "bare_rollouts_cpu_s": float(sum(bare_cpu)), "bare_rollout": stats(bare_wall), "split_s": split,
-           "per_rollout_ms": {name: 1e3 * v / n_rollouts for name, v in split.items()}}
+           "per_rollout_ms": {name: 1e3 * v / n_rollouts for name, v in split.items()}, "store": size}
     doc["ratio"] = loop_s / doc["bare_rollouts_s"]
     doc["cpu_ratio"] = loop_cpu / doc["bare_rollouts_cpu_s"]
     return doc
+
+
+def store_size(db: Path, n_rollouts: int, trace_bytes: int) -> dict:
+    """The store's bytes per rollout: the database file and its WAL, and the traces' blobs
+    (``trace_bytes``: one rollout's traces as arrays, for the ratio)."""
+    with sqlite3.connect(db) as c:
+        blobs = c.execute("SELECT sum(length(data)) FROM traces").fetchone()[0]
+    files = sum(p.stat().st_size for p in db.parent.glob(db.name + "*"))
+    return {"file_bytes_per_rollout": files / n_rollouts, "trace_blob_bytes_per_rollout": blobs / n_rollouts,
+            "trace_array_bytes_per_rollout": trace_bytes, "mb_per_180_rollouts": 180 * files / n_rollouts / 1e6,
+            "compression": trace_bytes * n_rollouts / blobs}
 
 
 def learn_with_progress(store, run, experiment, task, n_rollouts):
@@ -192,7 +228,12 @@ def main() -> None:
     n_rollouts = args.rollouts or (12 if args.quick else 60)
     out: dict = {"cpus": os.cpu_count(), "load_average_1min_start": os.getloadavg()[0], "aims": AIMS}
     task = WalkingTask(load_experiment(WALKING).task)
-    out["rollout"] = r = bench_rollout(task, Bare(task), repeat)
+    bare = Bare(task)
+    out["plan"] = r = bench_plan(task, bare)
+    print(f"plan: plan_gait {1e3 * r['plan_gait']['median_s']:.1f} ms median of {PLANS} (CPU "
+          f"{1e3 * r['plan_gait_cpu']['median_s']:.1f} ms; aim <= {AIMS['plan_ms']:g} ms), "
+          f"{r['ratio_median']:.3f}x a bare rollout ({1e3 * r['mujoco_rollout']['median_s']:.0f} ms)")
+    out["rollout"] = r = bench_rollout(task, bare, repeat)
     print(f"rollout: executor {1e3 * r['executor_run']['median_s']:.0f} ms (mean {1e3 * r['executor_run']['mean_s']:.0f}), "
           f"mujoco.rollout {1e3 * r['mujoco_rollout']['median_s']:.0f} ms (mean {1e3 * r['mujoco_rollout']['mean_s']:.0f}): "
           f"{r['ratio_median']:.2f}x on medians, {r['ratio_mean']:.2f}x on means (aim <= {AIMS['rollout']}x); "
@@ -204,6 +245,11 @@ def main() -> None:
         print(f"learn walking-sim, {n_rollouts} rollouts: {r['loop_s']:.1f} s, {n_rollouts} bare rollouts "
               f"{r['bare_rollouts_s']:.1f} s: {r['ratio']:.2f}x (aim <= {AIMS['learn']}x), CPU {r['cpu_ratio']:.2f}x; "
               f"per rollout, ms: {per}")
+        size = r["store"]
+        print(f"store of the learning run: {size['file_bytes_per_rollout'] / 1e3:.1f} kB a rollout, "
+              f"{size['mb_per_180_rollouts']:.1f} MB per 180 rollouts (aim <= {AIMS['store_mb_per_180']:g} MB); "
+              f"traces {size['trace_array_bytes_per_rollout'] / 1e3:.1f} kB as arrays, "
+              f"{size['trace_blob_bytes_per_rollout'] / 1e3:.1f} kB stored ({size['compression']:.2f}x)")
         out["store"] = bench_store(folder, repeat, records=50, trials=10)
     # Optuna's SQLite storage commits (and fsyncs) once per parameter: on a disk its trial is
     # mostly fsync latency. In RAM both pay their CPU only.
