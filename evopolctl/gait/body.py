@@ -18,7 +18,7 @@ from scipy.interpolate import CubicSpline
 
 from evopolctl.coman import GEOMETRY, Inertial, Side, leg_inertials, payload_inertial, waist_inertial
 from evopolctl.errors import GaitError
-from evopolctl.gait.ik import LEG_LINKS, check_joint_limits, ik, leg_chain
+from evopolctl.gait.ik import LEG_LINKS, check_joint_limits, leg_chain, leg_trig
 
 #: Largest CoM error :func:`waist_for_com` leaves, m.
 COM_TOLERANCE = 1e-9
@@ -110,7 +110,7 @@ def _com_of(body: MassModel, waist: np.ndarray, trig: list[tuple[np.ndarray, np.
     terms = _leg_moment_terms(body)
     moment = sum(i.mass * np.asarray(i.com) for i in body.waist)
     for k, (cos, sin) in enumerate(trig):
-        cos, sin = cos.T, sin.T  # joint-major: each joint's samples contiguous (as ik makes them)
+        cos, sin = cos.T, sin.T  # joint-major: each joint's samples contiguous (as leg_trig makes them)
         v = list(terms[6, :, k])  # x, y, z: scalars, then arrays of shape (n,) once turned
         for l, (_, axis) in reversed(list(enumerate(leg_chain(Side.LEFT)))):
             i, j = [(1, 2), (2, 0), (0, 1)][axis]
@@ -164,38 +164,38 @@ def waist_for_com(body: MassModel, com: np.ndarray, foot_left: np.ndarray, foot_
     n = com.shape[0]
     feet = ((Side.LEFT, foot_left), (Side.RIGHT, foot_right))
 
-    def solve(w: np.ndarray, rows: np.ndarray, jacobian: bool) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
-        # the CoM and joints at w, and with ``jacobian`` the inverse Jacobians by forward
-        # differences, the three displaced poses in the same call; joint limits are checked on
-        # the solution only: an iterate on the way may pass them
+    def solve(w: np.ndarray, rows: np.ndarray, jacobian: bool) -> tuple[np.ndarray, list, np.ndarray | None]:
+        # the CoM at w and each leg's (cos, sin) of its joint angles, and with ``jacobian`` the
+        # inverse Jacobians by forward differences, the three displaced poses in the same call
         m, h = rows.size, 1e-5
         if jacobian:
             w, rows = np.concatenate([w] + [w + h * e for e in np.eye(3)]), np.tile(rows, 4)
-        legs = [ik(w, f[rows], side, knee_min=knee_min, t=None if t is None else t[rows], check_limits=False,
-                   return_trig=True)
-                for side, f in feet]
-        now, q = _com_of(body, w, [leg[1:] for leg in legs]), np.hstack([leg[0][:m] for leg in legs])
+        trig = [leg_trig(w, f[rows], side, knee_min=knee_min, t=None if t is None else t[rows]) for side, f in feet]
+        now = _com_of(body, w, trig)
         if not jacobian:
-            return now, q, None
+            return now, trig, None
         now = now.reshape(4, m, 3)
-        return now[0], q, np.linalg.inv(np.stack([(now[k] - now[0]) / h for k in (1, 2, 3)], axis=-1))
+        return now[0], trig, np.linalg.inv(np.stack([(now[k] - now[0]) / h for k in (1, 2, 3)], axis=-1))
 
     def newton(rows: np.ndarray, waist: np.ndarray, tolerance: float,
                steps=None) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
         # steps(i): the inverse Jacobians of rows[i]; None: each sample's own at each iterate,
-        # returned as well (those of its last iterate)
+        # returned as well (those of its last iterate). Joint limits are checked on the
+        # solution only: an iterate on the way may pass them.
         waist, joints = waist.copy(), np.empty((rows.size, 12))
         own = np.empty((rows.size, 3, 3)) if steps is None else None
         active = np.arange(rows.size)  # samples not yet on the plan
         for iteration in range(MAX_ITERATIONS):
-            now, q, inverse = solve(waist[active], rows[active], jacobian=steps is None)
+            now, trig, inverse = solve(waist[active], rows[active], jacobian=steps is None)
             if own is not None:
                 own[active] = inverse
             err = com[rows[active]] - now
             # every sample takes a step: stopping those already within tolerance would leave
             # neighbours a step apart, a residual that is small but not smooth
             done = (np.abs(err).max(axis=1) < tolerance) & (iteration > 0)
-            joints[active[done]] = q[done]
+            if done.any():  # the angles of those done only (a displaced pose's are never needed)
+                joints[active[done]] = np.hstack([np.arctan2(sin[:done.size][done], cos[:done.size][done])
+                                                  for cos, sin in trig])
             active, err = active[~done], err[~done]
             if not active.size:
                 return waist, joints, own

@@ -139,13 +139,8 @@ def ik(
     t: np.ndarray | None = None,
     check_limits: bool = True,
     geometry: LegGeometry = GEOMETRY,
-    return_trig: bool = False,
-) -> np.ndarray | tuple[np.ndarray, np.ndarray, np.ndarray]:
+) -> np.ndarray:
     """Inverse kinematics of one leg: joint angles that put the sole at ``foot_pos``.
-
-    Every angle's cosine and sine follow from the pose algebraically, and the angle from them
-    by ``arctan2``: numpy's float64 ``cos`` and ``sin`` are 5 to 10 times slower than
-    ``arctan2``, and a caller that needs them (the walking planner's CoM) gets them here.
 
     Parameters
     ----------
@@ -162,21 +157,38 @@ def ik(
         Sample times, s, named in error messages.
     check_limits : bool
         Refuse joint angles outside :func:`evopolctl.coman.joint_limits`.
-    return_trig : bool
-        Return the angles' cosines and sines as well.
 
     Returns
     -------
     q : array, shape (n, 6)
         Joint angles in LEG_JOINTS order, rad.
-    cos, sin : arrays, shape (n, 6)
-        With ``return_trig``: their cosines and sines.
 
     Raises
     ------
     GaitError
         A pose is out of reach or a joint leaves its limits; the message names the first such
         sample and the leg.
+    """
+    cos, sin = leg_trig(waist_pos, foot_pos, side, waist_rot, foot_rot, knee_min, t, geometry)
+    q = np.arctan2(sin, cos)
+    if check_limits:
+        check_joint_limits(q, side, t)
+    return q
+
+
+def leg_trig(waist_pos: np.ndarray, foot_pos: np.ndarray, side: Side, waist_rot: np.ndarray | None = None,
+             foot_rot: np.ndarray | None = None, knee_min: float = 0.0, t: np.ndarray | None = None,
+             geometry: LegGeometry = GEOMETRY) -> tuple[np.ndarray, np.ndarray]:
+    """The cosines and sines of the joint angles :func:`ik` returns (its angles are their
+    ``arctan2``), each shape (n, 6), in LEG_JOINTS order; parameters as :func:`ik`.
+
+    Each follows from the pose algebraically: numpy's float64 ``cos`` and ``sin`` are 5 to 10
+    times slower than ``arctan2``, and the walking planner's CoM needs these, not the angles.
+
+    Raises
+    ------
+    GaitError
+        A pose is out of reach (the message names the first such sample and the leg).
     """
     waist_pos = np.atleast_2d(np.asarray(waist_pos, dtype=float))
     foot_pos = np.atleast_2d(np.asarray(foot_pos, dtype=float))
@@ -231,10 +243,7 @@ def ik(
     # built joint-major, (6, n), returned transposed: the CoM's recursion reads them by joint
     cos = np.stack([m[2, 2] / pitch_norm, roll_cos / roll_norm, m[1, 1] / roll_cos, ck, cr, cp]).T
     sin = np.stack([m[0, 2] / pitch_norm, -m[1, 2] / roll_norm, m[1, 0] / roll_cos, sk, sr, sp]).T
-    q = np.arctan2(sin, cos)
-    if check_limits:
-        check_joint_limits(q, side, t)
-    return (q, cos, sin) if return_trig else q
+    return cos, sin
 
 
 def check_joint_limits(q: np.ndarray, side: Side, t: np.ndarray | None = None) -> None:

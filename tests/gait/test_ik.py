@@ -9,7 +9,7 @@ from hypothesis import strategies as st
 from evopolctl.coman import GEOMETRY as G
 from evopolctl.coman import LEG_JOINTS, Side, joint_limits
 from evopolctl.errors import GaitError
-from evopolctl.gait.ik import fk, ik
+from evopolctl.gait.ik import fk, ik, leg_trig
 from evopolctl.gait.params import GaitParams
 from evopolctl.gait.pattern import plan_gait
 
@@ -147,14 +147,14 @@ def test_plan_gait_refuses_a_height_beyond_reach_naming_sample_and_leg():
 
 
 def _assert_trig_of_angles(*args):
-    angles, cos, sin = ik(*args, return_trig=True)
+    angles, (cos, sin) = ik(*args), leg_trig(*args)
     np.testing.assert_allclose(cos, np.cos(angles), rtol=0, atol=1e-14)
     np.testing.assert_allclose(sin, np.sin(angles), rtol=0, atol=1e-14)
 
 
 @settings(max_examples=20, deadline=None)
 @given(seed=st.integers(0, 2**32 - 1), side=st.sampled_from(list(Side)))
-def test_ik_returns_the_cosines_and_sines_of_its_angles_for_rotated_waist_and_foot(seed, side):
+def test_leg_trig_gives_the_cosines_and_sines_of_the_ik_angles_for_rotated_waist_and_foot(seed, side):
     rng = np.random.default_rng(seed)
     lims = _limits(side)
     q = rng.uniform(lims[:, 0], lims[:, 1], size=(50, 6))
@@ -164,7 +164,7 @@ def test_ik_returns_the_cosines_and_sines_of_its_angles_for_rotated_waist_and_fo
     _assert_trig_of_angles(waist, chain.sole, side, waist_rot, chain.foot_rot)
 
 
-def test_ik_returns_the_cosines_and_sines_of_its_angles_for_the_planners_upright_waist_and_flat_feet(short_params):
+def test_leg_trig_gives_the_cosines_and_sines_of_the_ik_angles_for_the_planners_upright_waist_and_flat_feet(short_params):
     g = plan_gait(short_params)
     _assert_trig_of_angles(g.waist, g.foot_left, Side.LEFT)
     _assert_trig_of_angles(g.waist, g.foot_right, Side.RIGHT)
