@@ -192,17 +192,19 @@ def waist_for_com(body: MassModel, com: np.ndarray, foot_left: np.ndarray, foot_
             err = com[rows[active]] - now
             # every sample takes a step: stopping those already within tolerance would leave
             # neighbours a step apart, a residual that is small but not smooth
-            done = (np.abs(err).max(axis=1) < tolerance) & (iteration > 0)
+            worst = np.abs(err)
+            worst = np.maximum(np.maximum(worst[:, 0], worst[:, 1]), worst[:, 2])  # a sixth of max(axis=1)
+            done = (worst < tolerance) & (iteration > 0)
             if done.any():  # the angles of those done only (a displaced pose's are never needed)
                 joints[active[done]] = np.hstack([np.arctan2(sin[:done.size][done], cos[:done.size][done])
                                                   for cos, sin in trig])
-            active, err = active[~done], err[~done]
+            active, err, worst = active[~done], err[~done], worst[~done]
             if not active.size:
                 return waist, joints, own
             step = own[active] if steps is None else steps(active)
             waist[active] += np.einsum("nij,nj->ni", step, err)
-        i = int(np.abs(err).max(axis=1).argmax())
-        raise GaitError(f"sample {rows[active[i]]}: the model's CoM stays {1e3 * np.abs(err[i]).max():.3g} mm off "
+        i = int(worst.argmax())
+        raise GaitError(f"sample {rows[active[i]]}: the model's CoM stays {1e3 * worst[i]:.3g} mm off "
                         f"the plan after {MAX_ITERATIONS} iterations of the waist")
 
     def grid(every: int) -> np.ndarray:
