@@ -153,7 +153,8 @@ def seed_summary(store: RolloutStore, run: RunInfo, constant: dict | None) -> di
 
     Returns None when nothing walked, else: ``run``, ``seed``, ``best_rollout``,
     ``baseline_energy`` and ``best_energy`` (J per cycle, the reward's metric; baseline =
-    rollout 0), ``saving_vs_initial`` (1 - best / baseline), ``saving_vs_best_constant``
+    rollout 0), ``saving_vs_initial`` (1 - best / baseline), ``saving_vs_initial_by_metric``
+    (metric -> the same under each metric of :data:`METRICS`), ``saving_vs_best_constant``
     (metric -> 1 - best / best constant, both under that metric; None without a sweep),
     ``max_deflection_deg`` (deg), ``spring_energy_per_cycle`` (J), ``com_offset_mm``
     (mm; as the task measures it) and ``com_dominant_hz`` (``vertical``, ``fore_aft``:
@@ -164,11 +165,13 @@ def seed_summary(store: RolloutStore, run: RunInfo, constant: dict | None) -> di
     if stats is None:
         return None
     best = min(walked(rollouts), key=lambda r: (r.energy, r.index))
+    initial = rollouts[0]  # the baseline: its energy is there (energy_summary)
     traces = store.traces(run.run_id, best.index, names=("t", "com", "measured"))
     return {
         "run": run.run_id, "seed": run.seed, "best_rollout": best.index,
         "baseline_energy": stats["baseline_energy"], "best_energy": stats["best_energy"],
         "saving_vs_initial": stats["saving"],
+        "saving_vs_initial_by_metric": {name: 1.0 - energy(best) / energy(initial) for name, energy in METRICS.items()},
         "saving_vs_best_constant": None if constant is None else {
             name: 1.0 - energy(best) / constant[name]["energy"] for name, energy in METRICS.items()},
         "max_deflection_deg": float(best.metrics["max_deflection_deg"]),

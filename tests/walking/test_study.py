@@ -291,6 +291,10 @@ def test_a_study_under_the_coman_controller_summarises_with_the_robots_servo_mod
     for point in doc["points"]:
         assert point["best_constant"] is not None and "evolving" in point["variants"]
         assert point["modes"], point["overrides"]
+        for seed in point["variants"]["evolving"]["per_seed"]:
+            by_metric = seed["saving_vs_initial_by_metric"]
+            assert by_metric["reward"] == pytest.approx(seed["saving_vs_initial"], abs=1e-12)
+            assert set(by_metric) == {"reward", "ideal", "all_drives"}
     with RolloutStore(str(db), create=False) as store:
         controllers = {r.metrics["execution"]["controller"] for run in store.list_runs()
                        for r in store.rollouts(run.run_id) if r.metrics.get("execution")}
