@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import csv
 import os
+import shlex
 import sys
 from collections.abc import Callable, Sequence
 from enum import Enum
@@ -175,6 +176,7 @@ def with_db(command: str, db: str | None) -> str:
     return hint if shown == db else f"{hint}   (the password is masked: put it back, or set {ENV_VAR})"
 
 
-def resume_hint(run_id: int, db: str | None) -> str:
-    """The command that resumes a run, with the same --db (:func:`with_db`)."""
-    return with_db(f"evopolctl resume {run_id}", db)
+def resume_hint(run_id: int, db: str | None, options: Sequence[str] = ()) -> str:
+    """The command that resumes a run, with ``options`` (the words a resume needs again, such
+    as ``--robot ADDR``) and the same --db (:func:`with_db`)."""
+    return with_db(shlex.join(["evopolctl", "resume", str(run_id), *options]), db)

@@ -5,6 +5,7 @@ from __future__ import annotations
 import os
 import shlex
 import time
+from collections.abc import Sequence
 from pathlib import Path
 from typing import Annotated
 
@@ -12,7 +13,7 @@ import typer
 
 from evopolctl import api, loop
 from evopolctl.commands.common import DbOpt, JsonOpt, err, print_json, resume_hint, run_doc, say, with_db
-from evopolctl.commands.progress import clock, progress
+from evopolctl.commands.progress import Pause, clock, progress
 from evopolctl.compare import DEFAULT_VARIANTS, VARIANTS, parse_sweep_param, run_comparison, study_points
 from evopolctl.config import MAX_SEED, MAX_SEEDS, MAX_SWEEP_POINTS, load_experiment
 from evopolctl.errors import BadInput
@@ -34,12 +35,16 @@ RolloutsOpt = Annotated[int | None, typer.Option("--rollouts", min=1, help="Stop
 
 
 
-def _robot_task(experiment, robot: str | None, yes: bool, workers: int) -> Task | None:
+def _robot_task(experiment, robot: str | None, yes: bool, workers: int, pause: Pause, what: str) -> Task | None:
     """The experiment's task on the robot behind ``robot``, or None (the file's own executor).
 
-    Built before a run is created, so a bad address or a missing secret leaves no run.
+    Built before a run is created, so a bad address or a missing secret leaves no run. The
+    operator prints through the command's console and ``pause`` stops its bar while asking.
+    ``what`` (the file, or the run being resumed) names the experiment in a refusal.
     """
     if robot is None:
+        if getattr(experiment.task, "executor", None) == "robot":
+            raise BadInput(f"{what}: task.executor = \"robot\": name the robot's bridge with --robot tcp://HOST:PORT")
         return None
     if workers != 1:
         raise BadInput("--robot drives one robot: it takes no --workers")
@@ -48,47 +53,62 @@ def _robot_task(experiment, robot: str | None, yes: bool, workers: int) -> Task 
     from evopolctl.robot.client.adapter import RobotExecutor
     from evopolctl.robot.client.operator import operator_for
 
-    return make_task(experiment, RobotExecutor(robot, sim_params=experiment.task.sim, operator=operator_for(yes)))
+    return make_task(experiment, RobotExecutor(robot, sim_params=experiment.task.sim,
+                                               operator=operator_for(yes, console=err, hold=pause)))
+
+
+def pool_options(workers: int, backend: Backend, address: str | None) -> list[str]:
+    """The worker options of a command line as given, for the next command to repeat."""
+    words = [] if workers == 1 else ["--workers", str(workers)]
+    words += [] if backend is Backend.LOCAL else ["--backend", backend.value]
+    return words + ([] if address is None else ["--address", address])
 
 
 def _drive(store: RolloutStore, run, max_rollouts: int | None, db: str | None, as_json: bool,
            workers: int = 1, backend: Backend = Backend.LOCAL, address: str | None = None,
-           task: Task | None = None) -> None:
+           task: Task | None = None, pause: Pause | None = None, robot: str | None = None) -> None:
     n_total = loop.experiment_of(run).learner.n_rollouts
     told = len(store.rollouts(run.run_id, told=True))  # aborted attempts are not the learner's rollouts
     total = min(n_total - told, max_rollouts or n_total)
+    next_index = [len(store.rollouts(run.run_id))]  # the store index of the rollout about to run
+    if pause is not None:
+        pause.where = lambda: f"run {run.run_id}, rollout {next_index[0]}"
+    # what resuming needs again: the robot (a run of executor = "robot" is refused without it)
+    # and the workers (the run's results do not depend on them; its speed does)
+    again = pool_options(workers, backend, address) + ([] if robot is None else ["--robot", robot])
     started = time.monotonic()
     try:
-        with progress(total, f"run {run.run_id}", lambda: headline(store, run).text()) as bar, \
+        with progress(total, f"run {run.run_id}", lambda: headline(store, run).text(), pause) as bar, \
                 api.evaluator(run, workers, backend, address) as evaluator:
             def tick(ev: loop.RolloutEvent) -> None:
+                next_index[0] = ev.index + 1
                 bar.advance(1, f"knots {ev.resolution}")
 
             finished = loop.learn(store, run, task=task, max_rollouts=max_rollouts, on_rollout=tick,
                                   evaluator=evaluator)
     except KeyboardInterrupt:
-        err.print(f"interrupted: run {run.run_id} is stored and resumable; resume with:\n  {resume_hint(run.run_id, db)}")
+        err.print(f"interrupted: run {run.run_id} is stored and resumable; resume with:\n  {resume_hint(run.run_id, db, again)}")
         raise typer.Exit(130)
     except WorkerLost as exc:
-        say("stopped", "yellow", f"{exc}; every finished rollout is stored; resume with: {resume_hint(run.run_id, db)}")
+        say("stopped", "yellow", f"{exc}; every finished rollout is stored; resume with: {resume_hint(run.run_id, db, again)}")
         raise typer.Exit(1)
     except loop.RunAborted as exc:
         say("aborted", "red", f"{exc}\nthe rollout is stored as aborted and was not learned from; "
-            f"when the fault is cleared, resume with:\n  {resume_hint(run.run_id, db)}")
+            f"when the fault is cleared, resume with:\n  {resume_hint(run.run_id, db, again)}")
         raise typer.Exit(1)
     if as_json:
         print_json(run_doc(finished))
-    print_summary(store, finished, db, time.monotonic() - started)
+    print_summary(store, finished, db, time.monotonic() - started, again)
 
 
-def print_summary(store: RolloutStore, run, db: str | None, elapsed: float) -> None:
+def print_summary(store: RolloutStore, run, db: str | None, elapsed: float, again: list[str]) -> None:
     """The end of ``learn``/``resume`` on stderr: the result in the task's units and what to do next."""
     err.print(f"run {run.run_id} ({run.name}): {run.status.value}, {run.n_rollouts} rollouts, {run.resolution} knots, "
               f"{clock(elapsed)}; {headline(store, run).text()}")
     if run.status is RunStatus.FINISHED:
         err.print(f"next: {with_db(f'evopolctl report {run.run_id}', db)}")
     else:
-        err.print(f"continue with: {resume_hint(run.run_id, db)}")
+        err.print(f"continue with: {resume_hint(run.run_id, db, again)}")
 
 
 def learn(
@@ -106,15 +126,14 @@ def learn(
 ) -> None:
     """Start a learning run from an experiment file and execute its rollouts."""
     experiment = load_experiment(file)
-    if robot is None and getattr(experiment.task, "executor", None) == "robot":
-        raise BadInput(f"{file}: task.executor = \"robot\": name the robot's bridge with --robot tcp://HOST:PORT")
     check_pool_args(workers, backend, address)
+    pause = Pause()
     # Built before the run is created: a bad entry leaves no run behind.
-    task = _robot_task(experiment, robot, yes, workers) or make_task(experiment)
+    task = _robot_task(experiment, robot, yes, workers, pause, str(file)) or make_task(experiment)
     check_before_runs(backend=backend, robot=robot)
     with RolloutStore(db) as store:
         run = loop.start_run(store, experiment, seed=seed, name=name, source=os.path.abspath(file), task=task)
-        _drive(store, run, rollouts, db, as_json, workers, backend, address, task)
+        _drive(store, run, rollouts, db, as_json, workers, backend, address, task, pause, robot)
 
 
 def resume(
@@ -134,11 +153,12 @@ def resume(
         info = store.get_run(run)
         loop.check_resumable(info)
         check_pool_args(workers, backend, address)
-        task = _robot_task(loop.experiment_of(info), robot, yes, workers) or api.resumable_task(
-            store, info, allow_changed_task=allow_changed_task)
+        pause = Pause()
+        task = _robot_task(loop.experiment_of(info), robot, yes, workers, pause, f"run {info.run_id} ({info.name})") \
+            or api.resumable_task(store, info, allow_changed_task=allow_changed_task)
         check_before_runs(backend=backend, robot=robot)
         info = store.get_run(info.run_id)  # its config records an allowed change
-        _drive(store, info, rollouts, db, as_json, workers, backend, address, task)
+        _drive(store, info, rollouts, db, as_json, workers, backend, address, task, pause, robot)
 
 
 def compare(
@@ -172,6 +192,8 @@ def compare(
     per_run = experiment.learner.n_rollouts
     sizes = {v: (sweep_points, 1) if v == "sweep" else (per_run, seeds) for v in chosen}
     n_points = len(study_points(swept)) if swept else 1
+    hint = compare_hint(file, group_name, seeds, seed_base, chosen, sweep_points, db, sweep_param,
+                        pool_options(workers, backend, address))
     with RolloutStore(db) as store, progress(n_points * sum(n * k for n, k in sizes.values()), kind) as bar:
         def tick(variant: str, seed: int, ev: loop.RolloutEvent) -> None:
             bar.advance(1, f"{variant} seed {seed}")
@@ -182,12 +204,11 @@ def compare(
                                  workers=workers, backend=backend, address=address,
                                  variants=chosen, sweep_points=sweep_points, group=group_name, sweep_params=swept)
         except KeyboardInterrupt:
-            err.print(f"interrupted: every finished rollout is stored; continue the comparison with:\n  "
-                      f"{compare_hint(file, group_name, seeds, seed_base, chosen, sweep_points, db, sweep_param)}", highlight=False)
+            err.print(f"interrupted: every finished rollout is stored; continue the comparison with:\n  {hint}",
+                      highlight=False)
             raise typer.Exit(130)
         except WorkerLost as exc:
-            say("stopped", "yellow", f"{exc}; every finished rollout is stored; continue the comparison with: "
-                f"{compare_hint(file, group_name, seeds, seed_base, chosen, sweep_points, db, sweep_param)}")
+            say("stopped", "yellow", f"{exc}; every finished rollout is stored; continue the comparison with: {hint}")
             raise typer.Exit(1)
     if as_json:
         print_json(doc)
@@ -208,16 +229,16 @@ def compare(
 
 
 def compare_hint(file: Path, group: str, seeds: int, seed_base: int, variants: tuple[str, ...], sweep_points: int,
-                 db: str | None, sweep_param: list[str] | None = None) -> str:
-    """The command that continues an interrupted comparison (the same runs, resumed), with the
-    same --db (:func:`~evopolctl.commands.common.with_db`)."""
+                 db: str | None, sweep_param: list[str] | None = None, options: Sequence[str] = ()) -> str:
+    """The command that continues an interrupted comparison (the same runs, resumed), with
+    ``options`` (the worker options given) and the same --db (:func:`~evopolctl.commands.common.with_db`)."""
     words = ["evopolctl", "compare", str(file), "--group", group, "--seeds", str(seeds), "--seed-base", str(seed_base),
              "--variants", ",".join(variants)]
     if "sweep" in variants:
         words += ["--sweep-points", str(sweep_points)]
     for text in sweep_param or []:
         words += ["--sweep-param", text]
-    return with_db(" ".join(shlex.quote(w) for w in words), db)
+    return with_db(shlex.join([*words, *options]), db)
 
 
 def register(app: typer.Typer) -> None:

@@ -77,6 +77,27 @@ class Bar:
         self.progress.update(self.task, advance=n, info=text)
 
 
+class Pause:
+    """The operator's :data:`~evopolctl.robot.client.operator.Hold` for one command: the bar
+    stops while a question is asked (it would redraw over it many times a second) and starts
+    again after the answer; ``where`` names the rollout about to run."""
+
+    def __init__(self) -> None:
+        self.live: Progress | None = None
+        self.where: Callable[[], str] = str
+
+    @contextmanager
+    def __call__(self) -> Iterator[str]:
+        live = self.live
+        if live is not None:
+            live.stop()
+        try:
+            yield self.where()
+        finally:
+            if live is not None:
+                live.start()
+
+
 def every_s() -> float:
     """The interval of progress lines from ``EVOPOL_PROGRESS_EVERY``."""
     text = os.environ.get(EVERY_ENV, "5")
@@ -90,8 +111,10 @@ def every_s() -> float:
 
 
 @contextmanager
-def progress(total: int, description: str, status: Callable[[], str] | None = None) -> Iterator[Lines | Bar]:
-    """A progress display on stderr for ``total`` rollouts: a bar on a terminal, else lines."""
+def progress(total: int, description: str, status: Callable[[], str] | None = None,
+             pause: Pause | None = None) -> Iterator[Lines | Bar]:
+    """A progress display on stderr for ``total`` rollouts: a bar on a terminal, else lines;
+    ``pause`` stops the bar while the operator is asked."""
     if not err.is_terminal:
         yield Lines(total, description, every_s(), status)
         return
@@ -102,4 +125,10 @@ def progress(total: int, description: str, status: Callable[[], str] | None = No
     with Progress(*columns, console=err, transient=False) as bar:
         shown = Bar(bar, status)
         bar.update(shown.task, total=total, description=description)
-        yield shown
+        if pause is not None:
+            pause.live = bar
+        try:
+            yield shown
+        finally:
+            if pause is not None:
+                pause.live = None

@@ -14,7 +14,10 @@ after the safety checks passed and before anything is sent. ``--yes`` (a supervi
 
 from __future__ import annotations
 
+import contextlib
 import sys
+from collections.abc import Callable, Iterator
+from contextlib import AbstractContextManager
 from dataclasses import dataclass
 from enum import Enum
 from typing import TYPE_CHECKING, Protocol, TextIO
@@ -60,6 +63,17 @@ class RolloutSummary:
                 f"joint speed up to {self.max_joint_speed:.2f} rad/s")
 
 
+#: Stops any live display (a progress bar) while the operator is asked and yields what is about
+#: to run in the caller's words (``run 1, rollout 5``; "" if it has none). The command line
+#: passes one; the default stops nothing.
+Hold = Callable[[], AbstractContextManager[str]]
+
+
+@contextlib.contextmanager
+def no_hold() -> Iterator[str]:
+    yield ""
+
+
 class Operator(Protocol):
     def confirm(self, summary: RolloutSummary) -> Decision:
         """Run, skip or abort the rollout ``summary`` describes."""
@@ -84,14 +98,23 @@ class ConsolePrompt:
     _ANSWERS = {"r": Decision.RUN, "run": Decision.RUN, "s": Decision.SKIP, "skip": Decision.SKIP,
                 "a": Decision.ABORT, "abort": Decision.ABORT}
 
-    def __init__(self, stdin: TextIO | None = None, console: Console | None = None, attempts: int = 3):
+    def __init__(self, stdin: TextIO | None = None, console: Console | None = None, attempts: int = 3,
+                 hold: Hold = no_hold):
         self.stdin = stdin
         self.console = console or Console(stderr=True, soft_wrap=True, markup=False)
         self.attempts = attempts
+        self.hold = hold
 
     def confirm(self, summary: RolloutSummary) -> Decision:
+        # A live bar redraws its line many times a second: the question would be overwritten
+        # while the operator reads it, so the bar stops until the answer is in.
+        with self.hold() as where:
+            return self._ask(summary, where)
+
+    def _ask(self, summary: RolloutSummary, where: str) -> Decision:
         stdin = self.stdin or sys.stdin
-        self.console.print(f"robot: next rollout {summary.line()}", highlight=False)
+        self.console.print(f"\nrobot: next rollout{f' ({where})' if where else ''}: {summary.line()}; "
+                           "safety checks: passed", highlight=False)
         for _ in range(self.attempts):
             self.console.print("run it on the robot? [r]un / [s]kip / [a]bort: ", end="", highlight=False, markup=False)
             try:
@@ -107,6 +130,10 @@ class ConsolePrompt:
         return Decision.ABORT
 
 
-def operator_for(yes: bool) -> Operator:
-    """The operator of a ``learn --robot`` run: ``--yes`` confirms every rollout, else prompt."""
-    return AutoConfirm() if yes else ConsolePrompt()
+def operator_for(yes: bool, console: Console | None = None, hold: Hold = no_hold) -> Operator:
+    """The operator of a ``learn --robot`` run: ``--yes`` confirms every rollout, else prompt.
+
+    ``console``: where both print (the command line's, so that an announcement goes above its
+    progress bar, never onto it); ``hold``: see :data:`Hold`.
+    """
+    return AutoConfirm(console) if yes else ConsolePrompt(console=console, hold=hold)
