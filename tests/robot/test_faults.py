@@ -132,11 +132,13 @@ def test_the_bridge_refuses_an_upload_it_will_not_run(bridge, short_pattern):
 def test_a_second_client_is_refused_while_the_robot_is_held(bridge):
     server = bridge()
     stream, _ = raw_session(server.address)
+    beats = Heartbeats(stream)  # a live holder: the newcomer's wait for it to end runs out
     with pytest.raises(RobotAborted, match="another session holds the robot") as info:
         with BridgeClient(server.address, SECRET, TIMING) as client:
             client.connect()
     assert info.value.code is AbortCode.REFUSED
     assert server.events_of("refused")[0].detail["code"] == "busy"
+    beats.stop()
     stream.sock.close()
 
 

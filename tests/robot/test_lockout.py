@@ -154,3 +154,24 @@ def test_a_flood_of_unauthenticated_connections_neither_aborts_a_running_rollout
     finally:
         flood.stop()
     assert not server.events_of("rollout_stopped")
+
+
+def test_a_client_that_reconnects_right_after_its_session_is_never_refused(bridge):
+    """docs/hardware.md: the session a client just closed never makes its next one busy."""
+    server = bridge()
+    busy = threading.Event()
+
+    def load() -> None:  # a loaded machine: the bridge's reader threads run late
+        while not busy.is_set():
+            sum(range(1000))
+
+    hog = threading.Thread(target=load, daemon=True)
+    hog.start()
+    try:
+        for _ in range(60):
+            with BridgeClient(server.address, SECRET, TIMING) as client:
+                client.connect()
+    finally:
+        busy.set()
+    assert [e.detail for e in server.events_of("refused")] == []
+    assert len(server.events_of("authenticated")) == 60

@@ -55,6 +55,9 @@ from evopolctl.robot.protocol import Fault as FaultMsg
 _SEA_COLUMNS = np.array([JOINT_NAMES.index(j) for j in SEA_JOINTS])
 #: Handshakes open at once; at this many the oldest unauthenticated connection is closed.
 MAX_PENDING = 16
+#: Seconds an authenticated client waits for the session that holds the robot to end before it
+#: is refused as busy (within the 2 s handshake deadline).
+CLAIM_GRACE_S = 1.0
 #: Chunks of frames the plant may run ahead of the stream.
 _PLANT_AHEAD = 4
 
@@ -211,17 +214,19 @@ class BridgeServer:
     def claim(self, session: _Session) -> bool:
         """Let an authenticated session hold the robot, unless another one does.
 
-        A holder whose client has said goodbye or hung up is waited for (up to a second), so a
-        client that reconnects right after its last session is not refused as busy.
+        The holder is waited for (up to :data:`CLAIM_GRACE_S`) before a refusal, so a client
+        that reconnects right after its last session is not refused as busy: its goodbye or
+        hang-up may not have been read yet (the holder's reader thread has not run), so the
+        holder's ``ending`` cannot decide it alone.
         """
-        deadline = time.monotonic() + 1.0
+        deadline = time.monotonic() + CLAIM_GRACE_S
         while True:
             with self._lock:
                 holder = self._holder
                 if holder is None or holder is session or not holder.alive:
                     self._holder = session
                     return True
-            if not holder.ending or time.monotonic() > deadline:
+            if time.monotonic() > deadline:
                 return False
             time.sleep(0.005)
 
