@@ -317,11 +317,38 @@ def upgrade(db: str | None) -> tuple[str | None, str]:
         current = _current_revision(connection)
         if current is not None and not _is_known(current):
             raise _newer_error(describe(url), current)
+        if current == "0003" and _is_lease_0003(connection):
+            _apply_revision(connection, "0003")  # the groups and tags it lacks
+            connection.execute(text(f"UPDATE {VERSION_TABLE} SET version_num = '0004'"))
         if current != head:
             from alembic import command
 
             command.upgrade(alembic_config(connection), "head")
     return current, head
+
+
+def _is_lease_0003(connection: Connection) -> bool:
+    """Whether a store of revision 0003 has the lease's schema instead of groups and tags.
+
+    Nine first-parent commits of main (df247bf among them) shipped the lease migration as
+    revision 0003; the merge that brought groups and tags took 0003 for them and made the lease
+    0004. A store written then says 0003 but holds 0004's schema, and alembic would apply the
+    lease again on top of it.
+    """
+    columns = {c["name"] for c in inspect(connection).get_columns("runs")}
+    return "lease_token" in columns and "group_name" not in columns
+
+
+def _apply_revision(connection: Connection, revision: str) -> None:
+    """Apply one migration's upgrade on ``connection`` without touching the version table."""
+    from alembic.runtime.migration import MigrationContext
+    from alembic.operations import Operations
+    from alembic.script import ScriptDirectory
+
+    script = ScriptDirectory.from_config(alembic_config()).get_revision(revision)
+    context = MigrationContext.configure(connection, opts={"render_as_batch": True, "version_table": VERSION_TABLE})
+    with Operations.context(context):
+        script.module.upgrade()
 
 
 def schema_revision(db: str | None) -> str | None:

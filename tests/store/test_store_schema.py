@@ -103,3 +103,39 @@ def test_the_head_revision_constant_is_alembics_head():
     from evopolctl.store.database import HEAD_REVISION, head_revision
 
     assert HEAD_REVISION == head_revision()
+
+
+def _lease_0003_store(db_path):
+    """A store as the nine first-parent commits of main that shipped the lease migration as
+    revision 0003 (df247bf among them) wrote it: 0001, 0002, then the lease (today's 0004, the
+    same upgrade), stamped 0003; one run of a group with a rollout."""
+    from alembic.operations import Operations
+    from alembic.script import ScriptDirectory
+    from sqlalchemy import text
+
+    engine = _migrated(db_path, "0002")
+    lease = ScriptDirectory.from_config(alembic_config()).get_revision("0004").module
+    with engine.begin() as c:
+        with Operations.context(MigrationContext.configure(c, opts={"target_metadata": Base.metadata})):
+            lease.upgrade()
+        c.execute(text(f"UPDATE {VERSION_TABLE} SET version_num = '0003'"))
+        c.execute(text(
+            "INSERT INTO runs (id, name, task, status, config, config_hash, seed, code_version, host, created_at, "
+            "updated_at, n_rollouts, best_reward, best_rollout, resolution) VALUES (1, 'r', 'function', 'pending', "
+            "'{\"group\": \"g1\"}', 'h', 0, '0', 'x', '2026-12-15 00:00:00', '2026-12-15 00:00:00', 1, 0.5, 0, 4)"))
+        c.execute(text("INSERT INTO rollouts VALUES (1, 1, 0, 0, 4, '[0.5]', 0.5, 'ok', NULL, NULL, "
+                       "'robot tcp://127.0.0.1:7311', 0.1, '{}', 1, '2026-12-15 00:00:00')"))
+    engine.dispose()
+
+
+def test_a_store_whose_0003_is_the_lease_migration_upgrades_with_its_data(tmp_path):
+    from evopolctl.store import RolloutStore, upgrade
+
+    db = tmp_path / "df247bf.db"
+    _lease_0003_store(db)
+    assert upgrade(str(db)) == ("0003", head_revision())
+    assert _diffs(make_engine(_url(str(db)), create=False)) == []
+    with RolloutStore(str(db), create=False) as store:
+        run = store.get_run(1)
+        assert (run.status.value, run.group) == ("pending", "g1")
+        assert [(r.reward, r.executor) for r in store.rollouts(1)] == [(0.5, "robot tcp://127.0.0.1:7311")]
