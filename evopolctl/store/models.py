@@ -52,7 +52,8 @@ class RunModel(Base):
     """One learning run; ``n_rollouts``, ``best_*`` and ``resolution`` follow its rollouts."""
 
     __tablename__ = "runs"
-    __table_args__ = (CheckConstraint(_one_of("status", RunStatus), name="status"),)
+    # AUTOINCREMENT: SQLite never gives a deleted run's id to a new one (migration 0005)
+    __table_args__ = (CheckConstraint(_one_of("status", RunStatus), name="status"), {"sqlite_autoincrement": True})
 
     id: Mapped[int] = mapped_column(Integer, primary_key=True)
     name: Mapped[str] = mapped_column(String(200), unique=True)

@@ -141,3 +141,12 @@ def test_deleting_a_run_deletes_its_tags(store, run, store_url):
     store.tag_run(run.run_id, {"a": "1"})
     store.delete_run(run.run_id)
     assert table_counts(store_url, ("runs", "run_tags")) == {"runs": 0, "run_tags": 0}
+
+
+def test_the_id_of_a_deleted_run_is_never_given_again(store):
+    """Deleting the newest run and creating one gives a new id (SQLite AUTOINCREMENT, a
+    PostgreSQL sequence): an old hint, export or script never names another run."""
+    first, second = (store.create_run(name=None, task="function", config={}, config_hash="h", seed=s) for s in (1, 2))
+    store.delete_run(second.run_id)
+    third = store.create_run(name=None, task="function", config={}, config_hash="h", seed=3)
+    assert third.run_id > second.run_id > first.run_id and third.name != second.name

@@ -71,7 +71,7 @@ def test_upgrading_a_store_with_rollouts_keeps_every_rollout(tmp_path):
         c.execute(text("INSERT INTO rollouts VALUES (1, 1, 0, 0, 4, '[0.5]', 0.5, 'ok', NULL, NULL, 'none', 0.1, "
                        "'{}', 1, '2026-01-01 00:00:00')"))
     engine.dispose()
-    assert upgrade(str(db)) == ("0002", "0004")
+    assert upgrade(str(db)) == ("0002", head_revision())
     with RolloutStore(str(db), create=False) as store:
         assert [r.reward for r in store.rollouts(1)] == [0.5]
 
@@ -95,8 +95,9 @@ def test_migrations_ship_in_the_package():
     migrations = files("evopolctl.store") / "migrations"
     assert (migrations / "env.py").is_file() and (migrations / "script.py.mako").is_file()
     names = sorted(p.name for p in (migrations / "versions").iterdir() if p.name.endswith(".py"))
-    assert names == ["0001_initial.py", "0002_best_index.py", "0003_groups_and_tags.py", "0004_run_lease.py"]
-    assert head_revision() == "0004"
+    assert names == ["0001_initial.py", "0002_best_index.py", "0003_groups_and_tags.py", "0004_run_lease.py",
+                     "0005_run_ids_never_reused.py"]
+    assert head_revision() == "0005"
 
 
 def test_the_head_revision_constant_is_alembics_head():
@@ -139,3 +140,26 @@ def test_a_store_whose_0003_is_the_lease_migration_upgrades_with_its_data(tmp_pa
         run = store.get_run(1)
         assert (run.status.value, run.group) == ("pending", "g1")
         assert [(r.reward, r.executor) for r in store.rollouts(1)] == [(0.5, "robot tcp://127.0.0.1:7311")]
+
+
+def test_a_store_upgraded_to_0005_never_gives_a_deleted_runs_id_again(tmp_path):
+    from sqlalchemy import text
+
+    from evopolctl.store import RolloutStore, upgrade
+
+    db = tmp_path / "0004.db"
+    engine = _migrated(db, "0004")
+    with engine.begin() as c:
+        for i in (1, 2):
+            c.execute(text(
+                "INSERT INTO runs (id, name, task, status, config, config_hash, seed, code_version, host, "
+                "created_at, updated_at, n_rollouts) VALUES (:i, :n, 'function', 'finished', '{}', 'h', 0, "
+                "'0', 'h', '2026-01-01', '2026-01-01', 0)"), {"i": i, "n": f"r{i}"})
+        c.execute(text("INSERT INTO rollouts VALUES (1, 1, 0, 0, 4, '[0.5]', 0.5, 'ok', NULL, NULL, 'none', 0.1, "
+                       "'{}', 1, '2026-01-01 00:00:00')"))
+    engine.dispose()
+    upgrade(str(db))
+    with RolloutStore(str(db), create=False) as store:
+        assert [r.reward for r in store.rollouts(1)] == [0.5]  # the copy of runs kept its rollouts
+        store.delete_run(2)
+        assert store.create_run(name=None, task="function", config={}, config_hash="h", seed=3).run_id == 3
