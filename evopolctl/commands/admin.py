@@ -38,9 +38,10 @@ def schema(
 
 
 @db_app.command("upgrade")
-def db_upgrade(db: DbOpt = None) -> None:
+def db_upgrade(db: DbOpt = None, create: Annotated[bool, typer.Option(
+        "--create", help="Make a new store if the SQLite file does not exist (else a missing file is refused).")] = False) -> None:
     """Migrate the rollout store to the schema of this evopolctl."""
-    before, after = upgrade(db)
+    before, after = upgrade(db, create=create)
     if before == after:
         err.print(f"the store is already at revision {after}")
     else:

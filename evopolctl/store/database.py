@@ -285,7 +285,7 @@ def open_engine(db: str | None, *, create: bool) -> tuple[Engine, URL]:
     if current is None:
         if not create:
             raise StoreInputError(f"{where} holds no evopolctl store yet")
-        upgrade(db)
+        upgrade(db, create=True)
     elif current != head:
         if not _is_known(current):
             raise _newer_error(where, current)
@@ -296,8 +296,9 @@ def open_engine(db: str | None, *, create: bool) -> tuple[Engine, URL]:
     return make_engine(url, create=False), url
 
 
-def upgrade(db: str | None) -> tuple[str | None, str]:
-    """Migrate a database to this evopolctl's schema, creating it if new.
+def upgrade(db: str | None, *, create: bool = False) -> tuple[str | None, str]:
+    """Migrate a database to this evopolctl's schema; a missing SQLite file (and its folder)
+    is created only if ``create``, so a mistyped path is refused instead of becoming a store.
 
     Returns
     -------
@@ -307,13 +308,17 @@ def upgrade(db: str | None) -> tuple[str | None, str]:
     Raises
     ------
     StoreInputError
-        Not a database, or one with other tables but no evopolctl schema.
+        Not a database, or one with other tables but no evopolctl schema, or a missing SQLite
+        file without ``create``.
     SchemaVersionError
         Its schema is newer than this evopolctl's.
     """
     url = _url(db)
     head = head_revision()
-    with _connection(url, create=True, write=True, migrating=True) as connection:
+    path = sqlite_path(url)
+    if not create and path is not None and not path.exists():
+        raise StoreInputError(f"no database at {path}: nothing to upgrade (--create makes a new store there)")
+    with _connection(url, create=create, write=True, migrating=True) as connection:
         current = _current_revision(connection)
         if current is not None and not _is_known(current):
             raise _newer_error(describe(url), current)

@@ -137,3 +137,12 @@ def test_compare_again_keeps_a_finished_group_and_refuses_another_file_for_it(ru
     code, _, err = run_cli("compare", str(small_function), "--seeds", "1", "--workers", "2", "--address", "x",
                            "--group", "H", "--db", db)
     assert code == 2 and "--address" in err and len(RolloutStore(db).list_runs()) == 1
+
+
+def test_db_upgrade_of_a_missing_file_is_refused_unless_create(run_cli, tmp_path):
+    path = tmp_path / "tpyo" / "evopol.db"
+    code, _, err = run_cli("db", "upgrade", "--db", str(path))
+    assert code == 2 and f"no database at {path}" in err and "--create" in err, err
+    assert not path.parent.exists()  # neither the file nor its folder
+    code, _, err = run_cli("db", "upgrade", "--db", str(path), "--create")
+    assert code == 0 and path.exists(), err

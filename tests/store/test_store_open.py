@@ -114,6 +114,9 @@ def test_older_schema_is_refused_until_upgraded(db_path):
         assert store.get_run("old").task == "function"
 
 
-def test_upgrade_creates_a_new_database(db_path):
-    assert upgrade(str(db_path)) == (None, head_revision())
+def test_upgrade_creates_a_new_database_only_when_asked(db_path):
+    with pytest.raises(StoreInputError, match="no database at .*--create"):
+        upgrade(str(db_path))
+    assert not db_path.parent.exists()  # a mistyped path makes neither the file nor its folder
+    assert upgrade(str(db_path), create=True) == (None, head_revision())
     RolloutStore(str(db_path), create=False).close()
