@@ -15,6 +15,7 @@ import signal
 import socket
 import sqlite3
 import threading
+import time
 import uuid
 from collections.abc import Iterator, Mapping, Sequence
 from contextlib import contextmanager
@@ -420,13 +421,16 @@ class RolloutStore:
         """
         token = uuid.uuid4().hex
         host, pid = socket.gethostname(), os.getpid()
+        dead = self._outlived_heartbeat_ahead(run_id)
         with self._session(write=True) as s:
             row = self._run_row(s, run_id)
             now = _now()
-            if _lease_live(row, now):
+            if _lease_live(row, now) and (row.lease_token, row.heartbeat_at) != dead:
                 age = (now - _utc(row.heartbeat_at)).total_seconds()
+                beat = f"heartbeat {age:.0f} s ago" if age >= 0 else \
+                    f"heartbeat {-age:.0f} s ahead of this host's clock, and still renewed"
                 raise RunLeased(f"run {run_id} ({row.name}) is being learned by pid {row.lease_pid} on host "
-                                f"{row.lease_host} (heartbeat {age:.0f} s ago): wait for it to stop, or stop it")
+                                f"{row.lease_host} ({beat}): wait for it to stop, or stop it")
             # Conditional on the lease seen, so two processes racing for it cannot both win.
             won = s.execute(
                 update(RunModel).where(RunModel.id == run_id, _same(RunModel.lease_token, row.lease_token))
@@ -435,6 +439,31 @@ class RolloutStore:
             if not won:
                 raise RunLeased(f"run {run_id} ({row.name}) was taken by another process just now")
         return Lease(run_id, token, host, pid)
+
+    def _outlived_heartbeat_ahead(self, run_id: int) -> tuple[str, datetime] | None:
+        """The lease of ``run_id`` if its heartbeat is ahead of this host's clock (the holder's
+        clock runs ahead) and stays unchanged for the TTL measured here: its holder is dead.
+
+        Such a heartbeat has no age on this clock, and would otherwise block the run for the
+        whole skew. A live holder renews it every quarter of the TTL: then None, and the lease
+        is judged as any other.
+        """
+        def seen() -> tuple[str | None, datetime | None, bool]:
+            with self._session() as s:
+                row = self._run_row(s, run_id)
+                ahead = _lease_live(row, _now()) and _utc(row.heartbeat_at) > _now()
+                return row.lease_token, row.heartbeat_at, ahead
+
+        token, beat, ahead = seen()
+        if not ahead:
+            return None
+        ttl = lease_ttl()
+        deadline = time.monotonic() + ttl
+        while time.monotonic() < deadline:
+            time.sleep(min(1.0, ttl / 8))
+            if seen()[:2] != (token, beat):
+                return None
+        return token, beat
 
     def renew_lease(self, lease: Lease) -> None:
         """The holder's heartbeat.

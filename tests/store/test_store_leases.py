@@ -66,3 +66,49 @@ def test_the_lease_ttl_comes_from_the_environment(monkeypatch):
     monkeypatch.setenv("EVOPOL_LEASE_TTL_S", "soon")
     with pytest.raises(BadInput, match="EVOPOL_LEASE_TTL_S"):
         lease_ttl()
+
+
+def _heartbeat_ahead(store_url: str, run_id: int, seconds: float) -> None:
+    """The lease as a holder on a host whose clock runs ``seconds`` ahead writes it."""
+    from datetime import datetime, timedelta, timezone
+
+    at = (datetime.now(timezone.utc) + timedelta(seconds=seconds)).strftime("%Y-%m-%d %H:%M:%S.%f")
+    engine = sa.create_engine(store_url if "://" in store_url else f"sqlite:///{store_url}")
+    with engine.begin() as c:
+        c.execute(sa.text("UPDATE runs SET lease_token = 'other', lease_host = 'elsewhere', lease_pid = 1, "
+                          "heartbeat_at = :t, status = 'running' WHERE id = :id"), {"t": at, "id": run_id})
+    engine.dispose()
+
+
+def test_a_dead_holder_whose_clock_ran_ahead_blocks_only_for_the_ttl_on_this_clock(store, run, store_url, monkeypatch):
+    """heartbeat -3583 s ago: a holder on a host an hour ahead died; its heartbeat, in the
+    future here, has no age, and stays unchanged for the TTL on this clock: it is stale."""
+    import time
+
+    monkeypatch.setenv("EVOPOL_LEASE_TTL_S", "0.5")
+    _heartbeat_ahead(store_url, run.run_id, 3583)
+    t0 = time.monotonic()
+    lease = store.acquire_lease(run.run_id)
+    assert 0.5 <= time.monotonic() - t0 < 5
+    store.release_lease(lease, RunStatus.FINISHED)
+
+
+def test_a_live_holder_whose_clock_runs_ahead_keeps_the_run(store, run, store_url, monkeypatch):
+    import threading
+
+    monkeypatch.setenv("EVOPOL_LEASE_TTL_S", "1")
+    _heartbeat_ahead(store_url, run.run_id, 3583)
+    stop = threading.Event()
+
+    def renew() -> None:  # the holder's heartbeat, every quarter of the TTL
+        while not stop.wait(0.25):
+            _heartbeat_ahead(store_url, run.run_id, 3583)
+
+    beats = threading.Thread(target=renew)
+    beats.start()
+    try:
+        with pytest.raises(RunLeased, match="pid 1 on host elsewhere .heartbeat 358[34] s ahead of this host's clock"):
+            store.acquire_lease(run.run_id)
+    finally:
+        stop.set()
+        beats.join()
