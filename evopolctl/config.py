@@ -13,7 +13,7 @@ from enum import Enum
 from pathlib import Path
 from typing import Annotated, Any, Literal
 
-from pydantic import BaseModel, Field, model_validator
+from pydantic import BaseModel, Field, field_validator, model_validator
 
 from evopolctl.errors import ConfigError
 from evopolctl.tables import PARAMS_CONFIG, read_toml, validate
@@ -28,6 +28,10 @@ MAX_ROLLOUTS = 1_000_000
 MAX_KNOTS = 1_000
 MAX_SAMPLES = 100_000
 MAX_ITEMS = 1_000
+#: Steps of a gymnasium episode (its open-loop actions are planned for every step at once).
+MAX_EPISODE_STEPS = 100_000
+#: Seconds the code of a python or gymnasium task may take for one rollout (task.timeout).
+MAX_TASK_TIMEOUT_S = 86_400.0
 #: The largest seed the store keeps (a signed 64-bit integer).
 MAX_SEED = 2**63 - 1
 #: Most seeds per variant, and constant values of the sweep, that one `compare` runs.
@@ -183,6 +187,7 @@ class UserTaskParams(_Strict):
 
     max_failures: int = Field(10, ge=1, description="The run stops (status failed, exit 2) once this many rollouts' evaluate raised or returned something that is not an outcome; each such rollout is stored failed with the exception.")
     failure_reward: float = Field(1e-30, gt=0.0, description="Reward told to the learner for a rollout whose evaluate raised (positive: PoWER needs it), and for a failed outcome without a reward.")
+    timeout: float = Field(600.0, gt=0.0, le=MAX_TASK_TIMEOUT_S, description="Seconds the task's code may take for one rollout's evaluate (and for its import, its entry and initial): past it the rollout fails (counted by max_failures), or the task cannot be built (exit 2).")
 
 
 class PythonTaskParams(UserTaskParams):
@@ -200,9 +205,19 @@ class GymnasiumTaskParams(UserTaskParams):
     kind: Literal["gymnasium"] = "gymnasium"
     env: str = Field(description="A registered environment id, e.g. `InvertedPendulum-v5`.")
     env_kwargs: dict[str, Any] = Field(default_factory=dict, description="Keyword arguments of `gymnasium.make`.")
-    steps: int | None = Field(None, ge=2, description="Episode length, steps: the policy's time [0, 1] spans it; unset: the environment's max_episode_steps.")
+    steps: int | None = Field(None, ge=2, le=MAX_EPISODE_STEPS, description="Episode length, steps: the policy's time [0, 1] spans it; unset: the environment's max_episode_steps.")
     return_target: float | None = Field(None, description="Return at which the reward is 1; unset: the environment's reward_threshold.")
     return_scale: float | None = Field(None, gt=0.0, description="Return difference that changes the reward by a factor e; unset: |return_target| / 10 (1 when that is 0).")
+
+    @field_validator("env_kwargs")
+    @classmethod
+    def _no_window(cls, kwargs: dict[str, Any]) -> dict[str, Any]:
+        # "human" rendering opens a window (GLFW), which aborts the process where there is no
+        # display and would stall every rollout where there is one.
+        mode = kwargs.get("render_mode")
+        if mode is not None and "human" in str(mode):
+            raise ValueError(f"render_mode = {mode!r} opens a window; leave it out, or use \"rgb_array\"")
+        return kwargs
 
 
 TaskParams = Annotated[FunctionTaskParams | ObstacleTaskParams | WalkingTaskParams | PythonTaskParams

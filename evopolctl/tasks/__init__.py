@@ -36,10 +36,14 @@ def make_task(experiment: Experiment, executor=None) -> Task:
 
         return build_python_task(params)
     if isinstance(params, GymnasiumTaskParams):
-        from evopolctl.tasks.gym import GymnasiumEpisodes
-        from evopolctl.tasks.user import TaskSource, UserTask, distribution_of
+        from evopolctl.tasks.gym import GymEnvError, GymnasiumEpisodes
+        from evopolctl.tasks.user import TaskExited, TaskSource, TaskTimedOut, UserTask, distribution_of, user_code
 
-        episodes = GymnasiumEpisodes(params)
+        try:
+            with user_code("gymnasium.make", params.timeout):
+                episodes = GymnasiumEpisodes(params)
+        except (TaskTimedOut, TaskExited, SystemExit) as exc:  # what GymnasiumEpisodes' own checks let through
+            raise GymEnvError(f"task.env {params.env!r}: cannot make it: {type(exc).__name__}: {exc}") from None
         entry = episodes.env.spec.entry_point if isinstance(episodes.env.spec.entry_point, str) else "gymnasium"
         return UserTask(episodes, TaskSource(episodes.name, params.env, *distribution_of(entry)), params)
     raise TypeError(f"no task for {type(params).__name__}")

@@ -12,14 +12,22 @@ that built its task, so that ``resume`` rebuilds it and notices when it changed.
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
+import hashlib
 import importlib
 import importlib.metadata as metadata
+import importlib.util
 import inspect
 import json
 import math
 import numbers
+import os
+import signal
+import sys
+import threading
 import traceback
+from collections.abc import Iterator
 from dataclasses import dataclass
 from typing import Any, Callable, Iterable, Mapping
 
@@ -46,6 +54,49 @@ class TaskEntryError(BadInput):
 
 class TaskFailing(BadInput):
     """The task's code failed in ``task.max_failures`` rollouts: the run stops (``failed``)."""
+
+
+class TaskTimedOut(BaseException):
+    """The task's code ran past ``task.timeout``. A BaseException, so that the code's own
+    ``except Exception`` cannot swallow it."""
+
+
+class TaskExited(BaseException):
+    """The task's code called ``os._exit``, which would end this process without a word."""
+
+
+@contextlib.contextmanager
+def user_code(what: str, timeout: float | None) -> Iterator[None]:
+    """Run code this project does not own (import, factory, ``initial``, ``evaluate``).
+
+    Its prints go to stderr (stdout carries ``--json``); ``os._exit`` from it raises
+    :class:`TaskExited` in this thread (other threads and forked children exit as usual); past
+    ``timeout`` seconds it is interrupted with :class:`TaskTimedOut` (SIGALRM: in the main
+    thread only, where the command line and every worker run it).
+    """
+    real_exit, pid, thread = os._exit, os.getpid(), threading.get_ident()
+
+    def exit_here(code: int) -> None:
+        if os.getpid() != pid or threading.get_ident() != thread:
+            real_exit(code)
+        raise TaskExited(f"called os._exit({code})")
+
+    timed = timeout is not None and threading.current_thread() is threading.main_thread()
+    if timed:
+        def ring(*_: object) -> None:
+            raise TaskTimedOut(f"took more than {timeout:g} s (task.timeout)")
+
+        previous = signal.signal(signal.SIGALRM, ring)
+        signal.setitimer(signal.ITIMER_REAL, timeout)
+    os._exit = exit_here
+    try:
+        with contextlib.redirect_stdout(sys.stderr):
+            yield
+    finally:
+        os._exit = real_exit
+        if timed:
+            signal.setitimer(signal.ITIMER_REAL, 0)
+            signal.signal(signal.SIGALRM, previous)
 
 
 @dataclass(frozen=True)
@@ -75,6 +126,9 @@ class TaskSource:
     version: str | None
     dims: int = 1
     cyclic: bool = False
+    #: :func:`source_hash` of the entry's module when no package installed it (runs started
+    #: before it was recorded have None, and are not compared by it).
+    source_hash: str | None = None
 
     def doc(self) -> dict:
         return dataclasses.asdict(self)
@@ -83,9 +137,15 @@ class TaskSource:
         """What must not change between a run's start and its resume."""
         return self.label, self.entry, self.distribution, self.version
 
+    def same_code(self, now: TaskSource) -> bool:
+        """Whether ``now`` (the code found at resume) is the code this source describes."""
+        return self.identity() == now.identity() and self.source_hash in (None, now.source_hash)
+
     def describe(self) -> str:
-        package = f" ({self.distribution} {self.version})" if self.distribution else " (no installed package)"
-        return f"{self.label}{package}"
+        if self.distribution:
+            return f"{self.label} ({self.distribution} {self.version})"
+        source = f", source sha256 {self.source_hash[:12]}" if self.source_hash else ""
+        return f"{self.label} (no installed package{source})"
 
 
 def distribution_of(module: str) -> tuple[str | None, str | None]:
@@ -104,25 +164,30 @@ def _failure(what: str, exc: BaseException) -> str:
     return f"{what}: {type(exc).__name__}: {exc}"
 
 
-def resolve_entry(entry: str) -> tuple[Callable, str | None, str | None]:
-    """The callable an entry names, with the distribution and version it comes from.
+def resolve_entry(entry: str, timeout: float | None = None) -> tuple[Callable, str | None, str | None, str]:
+    """The callable an entry names, with the distribution and version it comes from and its
+    module's name.
 
     ``entry`` is ``module:attribute`` (the attribute may be dotted) or the name of an entry
-    point in :data:`ENTRY_POINT_GROUP`.
+    point in :data:`ENTRY_POINT_GROUP`. The import runs as :func:`user_code`.
 
     Raises
     ------
     TaskEntryError
-        Unknown name, a module that does not import (with the exception's message), a missing
-        attribute, or something that is not callable.
+        Unknown name, a module that does not import (with the exception's message: anything it
+        raises, ``SystemExit`` too, or a ``timeout``), a missing attribute, or something that
+        is not callable.
     """
     if ":" in entry:
         module_name, _, attr = entry.partition(":")
         if not module_name or not attr:
             raise TaskEntryError(f"task.entry {entry!r}: write module:callable, e.g. mypkg.tasks:make_task")
         try:
-            obj: Any = importlib.import_module(module_name)
-        except Exception as exc:  # anything the user's module raises while importing
+            with user_code("import", timeout):
+                obj: Any = importlib.import_module(module_name)
+        except KeyboardInterrupt:
+            raise
+        except BaseException as exc:  # anything the user's module raises while importing, sys.exit too
             raise TaskEntryError(_failure(f"task.entry {entry!r}: cannot import {module_name!r}", exc)) from None
         for part in attr.split("."):
             if not hasattr(obj, part):
@@ -137,14 +202,18 @@ def resolve_entry(entry: str) -> tuple[Callable, str | None, str | None]:
             raise TaskEntryError(f"task.entry {entry!r}: not module:callable, and {why} in the entry-point group "
                                  f"{ENTRY_POINT_GROUP!r} (registered: {', '.join(known) or 'none'})")
         (point,) = found
+        module_name = point.module
         try:
-            obj = point.load()
-        except Exception as exc:
+            with user_code("import", timeout):
+                obj = point.load()
+        except KeyboardInterrupt:
+            raise
+        except BaseException as exc:
             raise TaskEntryError(_failure(f"task.entry {entry!r} ({point.value}): cannot load it", exc)) from None
         distribution, version = (point.dist.name, point.dist.version) if point.dist else distribution_of(point.module)
     if not callable(obj):
         raise TaskEntryError(f"task.entry {entry!r} is a {type(obj).__name__}, not a callable that builds a task")
-    return obj, distribution, version
+    return obj, distribution, version, module_name
 
 
 def build_python_task(params: PythonTaskParams) -> UserTask:
@@ -152,13 +221,30 @@ def build_python_task(params: PythonTaskParams) -> UserTask:
     if params.entry is None:
         raise TaskEntryError("task.entry: name the callable that builds the task (module:callable) or a registered "
                              "task name; a python task without an entry is a task object handed to evopolctl.learn")
-    factory, distribution, version = resolve_entry(params.entry)
+    factory, distribution, version, module = resolve_entry(params.entry, params.timeout)
     try:
-        obj = factory(**params.params)
-    except Exception as exc:
+        with user_code("the entry", params.timeout):
+            obj = factory(**params.params)
+    except KeyboardInterrupt:
+        raise
+    except BaseException as exc:
         raise TaskEntryError(_failure(f"task.entry {params.entry!r}: calling it with [task.params] "
                                       f"{sorted(params.params)} raised", exc)) from None
-    return UserTask(obj, TaskSource(params.entry, params.entry, distribution, version), params)
+    return UserTask(obj, TaskSource(params.entry, params.entry, distribution, version,
+                                    source_hash=source_hash(module, distribution)), params)
+
+
+def source_hash(module: str, distribution: str | None) -> str | None:
+    """SHA-256 of the source file of ``module`` when no installed package provides it (so no
+    version can tell a change); None for a packaged module or one without a source file."""
+    if distribution is not None:
+        return None
+    spec = importlib.util.find_spec(module)
+    origin = spec.origin if spec is not None else None
+    if not origin or not os.path.isfile(origin):
+        return None
+    with open(origin, "rb") as f:
+        return hashlib.sha256(f.read()).hexdigest()
 
 
 def object_task(obj: Any, params: UserTaskParams) -> UserTask:
@@ -225,8 +311,11 @@ class UserTask:
         """The task's starting policy, shape (dims, n_knots), checked."""
         label = self.source.label
         try:
-            values = np.asarray(self.task.initial(n_knots), dtype=float)
-        except Exception as exc:
+            with user_code("initial", self.params.timeout):
+                values = np.asarray(self.task.initial(n_knots), dtype=float)
+        except KeyboardInterrupt:
+            raise
+        except BaseException as exc:
             raise TaskEntryError(_failure(f"{label}: initial({n_knots}) raised", exc)) from None
         if values.shape == (n_knots,) and self.dims == 1:
             values = values[None, :]
@@ -243,12 +332,14 @@ class UserTask:
 
     def evaluate_seeded(self, policies: tuple[SplinePolicy, ...], seed: int | None) -> Outcome:
         """One rollout: the task's outcome, checked; ``failed`` with the exception when its code
-        raises or returns something else than an outcome. :class:`RolloutAborted` passes."""
+        raises anything (``SystemExit`` and ``os._exit`` too), runs past ``task.timeout`` or
+        returns something else than an outcome. :class:`RolloutAborted` and Ctrl-C pass."""
         try:
-            result = self.task.evaluate(policies, seed=seed) if self._seeded else self.task.evaluate(policies)
-        except RolloutAborted:
+            with user_code("evaluate", self.params.timeout):
+                result = self.task.evaluate(policies, seed=seed) if self._seeded else self.task.evaluate(policies)
+        except (RolloutAborted, KeyboardInterrupt):
             raise
-        except Exception as exc:
+        except BaseException as exc:
             return self._error(exc)
         return self._checked(result)
 
@@ -273,7 +364,7 @@ class UserTask:
             return self._error(TypeError(f"evaluate returned an outcome the store cannot keep: {exc}"))
         return dataclasses.replace(result, traces=traces)
 
-    def _error(self, exc: Exception) -> Outcome:
+    def _error(self, exc: BaseException) -> Outcome:
         label = self.source.label
         tb = "".join(traceback.format_exception(exc))[-TRACEBACK_CHARS:]
         error = {"entry": label, "type": type(exc).__name__, "message": str(exc), "traceback": tb}
@@ -349,7 +440,7 @@ def check_source(run_name: str, stored: Mapping | None, task: Any, *, allow_chan
         return None
     before = TaskSource(**stored)
     now = task.source
-    if before.identity() == now.identity():
+    if before.same_code(now):
         return None
     if not allow_changed:
         raise ResumeRefused(f"run {run_name} was learned with {before.describe()}, the task is now "

@@ -45,7 +45,8 @@ def test_an_entry_builds_its_task_from_task_params_and_the_run_stores_it_with_it
         run = store.get_run(1)
         assert run.task == "python" and run.status.value == "finished"
         assert run.config["task"] == {"label": "toy:make", "entry": "toy:make", "distribution": "toy-tasks",
-                                      "version": "1.0", "dims": 1, "cyclic": False}
+                                      "version": "1.0", "dims": 1, "cyclic": False,
+                                      "source_hash": None}  # packaged: its version tells a change
         best = store.rollout(1, run.best_rollout)
         assert best.executor == "toy:make"  # executor_name defaults to the entry
         assert best.trace_names == ("t", "y")
