@@ -323,10 +323,14 @@ def make_pool(workers: int, backend: Backend, address: str | None,
     return RayPool(workers, address, initializer, initargs)
 
 
+#: Most workers (local processes or Ray actors) one command starts.
+MAX_WORKERS = 256
+
+
 def check_pool_args(workers: int, backend: Backend, address: str | None) -> None:
     """Refuse worker options that do not go together (BadInput, naming the option)."""
-    if workers < 1:
-        raise BadInput(f"--workers must be at least 1, got {workers}")
+    if not 1 <= workers <= MAX_WORKERS:
+        raise BadInput(f"--workers must be from 1 to {MAX_WORKERS}, got {workers}")
     if backend is Backend.LOCAL and address is not None:
         raise BadInput("--address is only for --backend ray")
 

@@ -57,6 +57,17 @@ def _robot_task(experiment, robot: str | None, yes: bool, workers: int, pause: P
                                                operator=operator_for(yes, console=err, hold=pause)))
 
 
+def useful_workers(workers: int, jobs: int, unit: str, why: str) -> int:
+    """``workers``, or ``jobs`` (how many ``unit``s can run at once, because of ``why``) with a
+    warning where fewer are useful: each extra worker starts, waits idle and costs memory."""
+    if workers <= jobs:
+        return workers
+    used = "1 worker (this process)" if jobs == 1 else f"{jobs} workers"
+    say("warning", "yellow", f"--workers {workers}: at most {jobs} {unit}{'s' * (jobs > 1)} run at a time ({why}); "
+        f"using {used}: more would only start, wait and slow the run")
+    return jobs
+
+
 def pool_options(workers: int, backend: Backend, address: str | None) -> list[str]:
     """The worker options of a command line as given, for the next command to repeat."""
     words = [] if workers == 1 else ["--workers", str(workers)]
@@ -127,6 +138,8 @@ def learn(
     """Start a learning run from an experiment file and execute its rollouts."""
     experiment = load_experiment(file)
     check_pool_args(workers, backend, address)
+    workers = useful_workers(workers, experiment.learner.batch_size, "rollout",
+                             f"learner.batch_size = {experiment.learner.batch_size}")
     pause = Pause()
     # Built before the run is created: a bad entry leaves no run behind.
     task = _robot_task(experiment, robot, yes, workers, pause, str(file)) or make_task(experiment)
@@ -153,6 +166,8 @@ def resume(
         info = store.get_run(run)
         loop.check_resumable(info)
         check_pool_args(workers, backend, address)
+        batch = loop.experiment_of(info).learner.batch_size
+        workers = useful_workers(workers, batch, "rollout", f"learner.batch_size = {batch}")
         pause = Pause()
         task = _robot_task(loop.experiment_of(info), robot, yes, workers, pause, f"run {info.run_id} ({info.name})") \
             or api.resumable_task(store, info, allow_changed_task=allow_changed_task)
@@ -192,6 +207,9 @@ def compare(
     per_run = experiment.learner.n_rollouts
     sizes = {v: (sweep_points, 1) if v == "sweep" else (per_run, seeds) for v in chosen}
     n_points = len(study_points(swept)) if swept else 1
+    n_runs = n_points * sum(k for _, k in sizes.values())
+    check_pool_args(workers, backend, address)
+    workers = useful_workers(workers, n_runs, "run", f"the comparison has {n_runs}")
     hint = compare_hint(file, group_name, seeds, seed_base, chosen, sweep_points, db, sweep_param,
                         pool_options(workers, backend, address))
     with RolloutStore(db) as store, progress(n_points * sum(n * k for n, k in sizes.values()), kind) as bar:

@@ -1,0 +1,29 @@
+"""Bounds and bad input (issue 21, items 12-20): each is refused with one line naming the
+option or value, exit 2, before any run exists; what has to be capped is capped and said."""
+
+from evopolctl.store.store import RolloutStore
+
+
+def runs_in(db: str) -> list:
+    with RolloutStore(db) as store:
+        return store.list_runs()
+
+
+def test_workers_beyond_a_batch_are_not_started_and_a_warning_says_so(run_cli, small_function, db):
+    code, _, err = run_cli("learn", str(small_function), "--workers", "24", "--rollouts", "2", "--db", db)
+    assert code == 0, err
+    assert ("--workers 24: at most 1 rollout run at a time (learner.batch_size = 1); using 1 worker (this process)"
+            in err)
+    assert "evopolctl resume 1 --db" in err and "--workers" not in err.split("continue with:")[-1]
+
+
+def test_workers_beyond_a_comparisons_runs_are_not_started(run_cli, small_function, db):
+    code, _, err = run_cli("compare", str(small_function), "--seeds", "1", "--workers", "5", "--db", db)
+    assert code == 0 and "--workers 5: at most 2 runs run at a time (the comparison has 2); using 2 workers" in err, err
+
+
+def test_workers_above_the_maximum_are_refused_before_any_run(run_cli, small_function, db):
+    for command in (("learn",), ("compare", "--seeds", "1")):
+        code, _, err = run_cli(command[0], str(small_function), *command[1:], "--workers", "257", "--db", db)
+        assert code == 2 and "--workers must be from 1 to 256, got 257" in err, err
+    assert runs_in(db) == []
