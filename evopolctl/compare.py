@@ -14,6 +14,7 @@ comparison can be summarised, reported and extended from the store alone. Varian
 from __future__ import annotations
 
 import itertools
+import math
 import time
 import tomllib
 from typing import Any, Callable
@@ -33,6 +34,8 @@ from evopolctl.workers import Backend, check_pool_args, learn_runs, make_pool, w
 #: Every variant; ``fixed`` and ``evolving`` are the paper's comparison and the default.
 VARIANTS = ("fixed", "evolving", *BASELINES)
 DEFAULT_VARIANTS = ("fixed", "evolving")
+#: Most points (combinations of swept values) of one study.
+MAX_STUDY_POINTS = 1_000
 
 
 def run_name(group: str, variant: str, seed: int) -> str:
@@ -83,7 +86,18 @@ def _toml_value(text: str) -> Any:
 
 
 def study_points(params: list[SweepParam]) -> list[dict[str, Any]]:
-    """Every combination of the swept values, in order (the last parameter varies fastest)."""
+    """Every combination of the swept values, in order (the last parameter varies fastest).
+
+    Raises
+    ------
+    BadInput
+        More than :data:`MAX_STUDY_POINTS` combinations (counted before any is made: each is
+        an experiment built and checked, and a million of them took minutes for nothing).
+    """
+    n = math.prod(len(values) for _, values in params)
+    if n > MAX_STUDY_POINTS:
+        sizes = " x ".join(str(len(values)) for _, values in params)
+        raise BadInput(f"--sweep-param: {sizes} values make {n} points; a study has at most {MAX_STUDY_POINTS}")
     return [dict(zip([p for p, _ in params], combo)) for combo in itertools.product(*[v for _, v in params])]
 
 
@@ -149,6 +163,8 @@ def run_comparison(store: RolloutStore, experiment: Experiment, *, seeds: int, s
     unknown = [v for v in variants if v not in VARIANTS]
     if unknown:
         raise ValueError(f"unknown variants {unknown}; choose from {list(VARIANTS)}")
+    if len(set(variants)) != len(variants):
+        raise BadInput(f"--variants {','.join(variants)}: a variant is named twice")
     group = group or f"{experiment.name or experiment.task.kind}-compare-{int(time.time() * 1000)}"
     # Everything that can refuse the comparison does so before any run is created.
     check_pool_args(workers, backend, address)

@@ -13,7 +13,7 @@ import typer
 
 from evopolctl import api, loop
 from evopolctl.commands.common import DbOpt, JsonOpt, err, print_json, resume_hint, run_doc, say, with_db
-from evopolctl.commands.progress import Pause, clock, progress
+from evopolctl.commands.progress import Pause, clock, every_s, progress
 from evopolctl.compare import DEFAULT_VARIANTS, VARIANTS, parse_sweep_param, run_comparison, study_points
 from evopolctl.config import MAX_SEED, MAX_SEEDS, MAX_SWEEP_POINTS, load_experiment
 from evopolctl.errors import BadInput
@@ -137,6 +137,7 @@ def learn(
 ) -> None:
     """Start a learning run from an experiment file and execute its rollouts."""
     experiment = load_experiment(file)
+    every_s()  # a bad EVOPOL_PROGRESS_EVERY is refused before the run exists, not after
     check_pool_args(workers, backend, address)
     workers = useful_workers(workers, experiment.learner.batch_size, "rollout",
                              f"learner.batch_size = {experiment.learner.batch_size}")
@@ -196,6 +197,7 @@ def compare(
 ) -> None:
     """Fixed (knots_to knots) vs the file's evolving schedule over many seeds (the paper's Fig. 4, 6), and baselines; with --sweep-param, a study over settings."""
     experiment = load_experiment(file)
+    every_s()  # before any run exists
     swept = [parse_sweep_param(text, experiment) for text in sweep_param or []]
     chosen = tuple(v.strip() for v in variants.split(",") if v.strip())
     unknown = sorted(set(chosen) - set(VARIANTS))

@@ -27,3 +27,28 @@ def test_workers_above_the_maximum_are_refused_before_any_run(run_cli, small_fun
         code, _, err = run_cli(command[0], str(small_function), *command[1:], "--workers", "257", "--db", db)
         assert code == 2 and "--workers must be from 1 to 256, got 257" in err, err
     assert runs_in(db) == []
+
+
+def test_a_study_of_too_many_points_is_refused_at_once_before_any_run(run_cli, small_function, db):
+    import time
+
+    values = ",".join(str((v + 1) / 1000) for v in range(1000))
+    t0 = time.monotonic()
+    code, _, err = run_cli("compare", str(small_function), "--seeds", "1", "--db", db,
+                           "--sweep-param", f"task.k={values}", "--sweep-param", f"learner.variance={values}")
+    assert code == 2 and "1000 x 1000 values make 1000000 points; a study has at most 1000" in err, err
+    assert time.monotonic() - t0 < 30
+    assert runs_in(db) == []
+
+
+def test_bad_progress_intervals_and_repeated_variants_leave_no_run(run_cli, small_function, db, monkeypatch):
+    for every in ("abc", "-1", "nan"):
+        monkeypatch.setenv("EVOPOL_PROGRESS_EVERY", every)
+        for command in (("learn",), ("compare", "--seeds", "1")):
+            code, _, err = run_cli(command[0], str(small_function), *command[1:], "--db", db)
+            assert code == 2 and f"EVOPOL_PROGRESS_EVERY={every!r}" in err, err
+    assert runs_in(db) == []
+    monkeypatch.delenv("EVOPOL_PROGRESS_EVERY")
+    code, _, err = run_cli("compare", str(small_function), "--seeds", "1", "--variants", "fixed,fixed", "--db", db)
+    assert code == 2 and "--variants fixed,fixed: a variant is named twice" in err, err
+    assert runs_in(db) == []
