@@ -37,6 +37,8 @@ def read_toml(path: str | Path) -> dict[str, Any]:
         raise ConfigError(f"{p}: cannot read: {exc.strerror or exc}") from None
     except tomllib.TOMLDecodeError as exc:
         raise ConfigError(f"{p}: not valid TOML: {exc}") from None
+    except RecursionError:  # tomllib parses nested arrays and tables recursively
+        raise ConfigError(f"{p}: nested too deeply to read (arrays or inline tables within each other)") from None
 
 
 def describe_errors(exc: ValidationError, where: str, prefix: str = "", drop: tuple[str, ...] = ()) -> str:

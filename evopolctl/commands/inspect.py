@@ -15,6 +15,7 @@ from evopolctl.commands.common import (
     DbOpt, FormatOpt, JsonOpt, err, output_format, print_json, print_listing, print_table, rollout_doc,
     run_doc, writable,
 )
+from evopolctl.config import MAX_ROLLOUTS
 from evopolctl.errors import BadInput
 from evopolctl.export import ExportFormat, TraceFormat, export, export_traces
 from evopolctl.store.domain import RunStatus
@@ -66,7 +67,10 @@ def parse_since(text: str, now: datetime | None = None) -> datetime:
     says its zone) or an age, ``30m``, ``6h``, ``2d``, ``1w`` before ``now``."""
     ago = _AGO.match(text.strip())
     if ago:
-        return (now or datetime.now(timezone.utc)) - timedelta(**{_UNITS[ago[2]]: float(ago[1])})
+        try:
+            return (now or datetime.now(timezone.utc)) - timedelta(**{_UNITS[ago[2]]: float(ago[1])})
+        except OverflowError:  # before year 1
+            raise BadInput(f"--since {text!r}: an age that reaches back before year 1") from None
     try:
         moment = datetime.fromisoformat(text.strip())
     except ValueError:
@@ -184,7 +188,7 @@ ROLLOUT_COLUMNS = (
 @rollouts_app.command("list")
 def rollouts_list(
     run: RunArg,
-    best: Annotated[int | None, typer.Option(min=1, help="Only the N best rollouts, best first.")] = None,
+    best: Annotated[int | None, typer.Option(min=1, max=MAX_ROLLOUTS, help="Only the N best rollouts, best first.")] = None,
     fmt: FormatOpt = None,
     db: DbOpt = None,
     as_json: JsonOpt = False,

@@ -6,6 +6,7 @@ Everything that opens a database goes through :func:`open_engine` (checks the sc
 
 from __future__ import annotations
 
+import errno
 import os
 import re
 from collections.abc import Iterator
@@ -76,7 +77,16 @@ def _url(db: str | None) -> URL:
             raise StoreInputError(f"--db {mask_password(db)}: an in-memory SQLite database keeps nothing after the command; "
                                   "give a file (a path or sqlite:///PATH)")
         return url
-    return URL.create("sqlite", database=os.path.abspath(os.path.expanduser(db)))
+    path = os.path.abspath(os.path.expanduser(db))
+    try:
+        os.stat(path)
+    except OSError as exc:
+        # A missing file is judged by the command; a name the system cannot even look up is
+        # bad input here (shortened: the message stays one readable line).
+        if exc.errno == errno.ENAMETOOLONG:
+            shown = path if len(path) <= 80 else f"{path[:60]}... ({len(path)} characters)"
+            raise StoreInputError(f"--db {shown}: {exc.strerror}") from None
+    return URL.create("sqlite", database=path)
 
 
 def mask_password(db: str) -> str:

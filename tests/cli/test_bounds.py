@@ -1,6 +1,8 @@
 """Bounds and bad input (issue 21, items 12-20): each is refused with one line naming the
 option or value, exit 2, before any run exists; what has to be capped is capped and said."""
 
+import pytest
+
 from evopolctl.store.store import RolloutStore
 
 
@@ -52,3 +54,20 @@ def test_bad_progress_intervals_and_repeated_variants_leave_no_run(run_cli, smal
     code, _, err = run_cli("compare", str(small_function), "--seeds", "1", "--variants", "fixed,fixed", "--db", db)
     assert code == 2 and "--variants fixed,fixed: a variant is named twice" in err, err
     assert runs_in(db) == []
+
+
+@pytest.mark.parametrize("case", ["deep toml", "since", "best", "long db (reading)", "long db (learn)"])
+def test_input_that_overflowed_or_recursed_is_one_line_exit_2(run_cli, small_function, tmp_path, db, case):
+    deep = tmp_path / "deep.toml"
+    deep.write_text("[learner]\n[schedule]\n[task]\nx = " + "[" * 3000 + "]" * 3000 + "\n")
+    assert run_cli("learn", str(small_function), "--rollouts", "2", "--db", db)[0] == 0
+    long_db = str(tmp_path / ("a" * 5000)) + ".db"
+    args, says = {
+        "deep toml": (("learn", str(deep), "--db", db), f"{deep}: nested too deeply"),
+        "since": (("runs", "list", "--since", "999999999999d", "--db", db), "--since '999999999999d': an age that reaches"),
+        "best": (("rollouts", "list", "1", "--best", "100000000000000000000", "--db", db), "'--best'"),
+        "long db (reading)": (("runs", "list", "--db", long_db), "characters): File name too long"),
+        "long db (learn)": (("learn", str(small_function), "--db", long_db), "characters): File name too long"),
+    }[case]
+    code, _, err = run_cli(*args)
+    assert code == 2 and says in err.strip().splitlines()[-1] and "Traceback" not in err, err
