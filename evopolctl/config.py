@@ -15,7 +15,7 @@ from typing import Annotated, Any, Literal
 
 from pydantic import BaseModel, Field, field_validator, model_validator
 
-from evopolctl.errors import ConfigError
+from evopolctl.errors import ConfigError, control_character
 from evopolctl.tables import PARAMS_CONFIG, read_toml, validate
 from evopolctl.gait.params import GaitParams
 from evopolctl.sim.params import SimParams, check_sampling
@@ -230,11 +230,19 @@ TASK_KINDS = ("function", "obstacles", "walking", "python", "gymnasium")
 class Experiment(_Strict):
     """One experiment file."""
 
-    name: str | None = Field(None, description="Name of the experiment (prefix of `compare` groups).")
+    name: str | None = Field(None, max_length=100, description="Name of the experiment (prefix of `compare` groups), printable text.")
     seed: int = Field(0, ge=0, le=MAX_SEED, description="Seed of the run when `learn --seed` is not given.")
     learner: LearnerParams = LearnerParams()
     schedule: ScheduleParams = ScheduleParams()
     task: TaskParams = Field(default_factory=FunctionTaskParams)
+
+    @field_validator("name")
+    @classmethod
+    def _printable(cls, name: str | None) -> str | None:
+        bad = None if name is None else control_character(name)
+        if bad is not None:
+            raise ValueError(f"has the control character {bad!r}; names are printed text")
+        return name
 
     @model_validator(mode="after")
     def _enough_knots(self) -> "Experiment":

@@ -4,6 +4,14 @@ The CLI maps them to exit codes: ``BadInput`` (and its subclasses) to 2, any oth
 ``EvopolError`` to 1.
 """
 
+import unicodedata
+
+
+def control_character(text: str) -> str | None:
+    """The first control character of ``text`` (a newline, an escape, NUL), or None. Names
+    with one are refused: printed in a listing they would rewrite the reader's terminal."""
+    return next((c for c in text if unicodedata.category(c) == "Cc"), None)
+
 
 class EvopolError(Exception):
     """Base of every error evopolctl raises on purpose."""

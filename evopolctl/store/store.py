@@ -29,7 +29,7 @@ from sqlalchemy.exc import IntegrityError, OperationalError, SQLAlchemyError
 from sqlalchemy.orm import Session, sessionmaker
 
 import evopolctl
-from evopolctl.errors import RunNotFound, StoreError, StoreInputError
+from evopolctl.errors import RunNotFound, StoreError, StoreInputError, control_character
 from evopolctl.store import codec
 from evopolctl.store.database import (
     BUSY_TIMEOUT_S,
@@ -244,7 +244,7 @@ class RolloutStore:
             "created_at": now,
             "updated_at": now,
             "n_rollouts": 0,
-            "group_name": None if config.get("group") is None else str(config["group"]),
+            "group_name": None if config.get("group") is None else printable("group", str(config["group"]), MAX_NAME_CHARS),
         }
         with self._session(write=True) as s:
             try:
@@ -935,25 +935,38 @@ def _same(column, value):
     return column.is_(None) if value is None else column == value
 
 
+#: Most characters of a run's or a group's name (the columns' length).
+MAX_NAME_CHARS = 200
+
+
+def printable(what: str, text: str, limit: int) -> str:
+    """``text`` if it has at most ``limit`` characters and no control character (a newline or
+    an escape would rewrite the terminal of whoever lists it), else StoreInputError."""
+    if len(text) > limit:
+        raise StoreInputError(f"{what} {text[:20]!r}...: at most {limit} characters, got {len(text)}")
+    bad = control_character(text)
+    if bad is not None:
+        raise StoreInputError(f"{what} {text[:40]!r}: has the control character {bad!r}; names are printed text")
+    return text
+
+
 def _run_name(name: Any) -> str:
     if not isinstance(name, str) or not name or (name.isascii() and name.isdigit()):
         raise StoreInputError(f"run name {name!r}: give a name that is not empty or a number")
-    if len(name) > 200:
-        raise StoreInputError(f"run name {name[:20]!r}...: at most 200 characters, got {len(name)}")
-    return name
+    return printable("run name", name, MAX_NAME_CHARS)
 
 
 def _tag_key(key: Any) -> str:
     if not isinstance(key, str) or not 0 < len(key) <= 100 or "=" in key:
         raise StoreInputError(f"tag key {key!r}: must be 1 to 100 characters without '='")
-    return key
+    return printable("tag key", key, 100)
 
 
 def _tag_value(key: str, value: Any) -> str:
     value = str(value)
     if len(value) > 500:
         raise StoreInputError(f"tag {key!r}: the value may have at most 500 characters, got {len(value)}")
-    return value
+    return printable(f"tag {key!r}", value, 500)
 
 
 def _run_info(row: RunModel, tags: Mapping[str, str]) -> RunInfo:

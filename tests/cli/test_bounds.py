@@ -71,3 +71,23 @@ def test_input_that_overflowed_or_recursed_is_one_line_exit_2(run_cli, small_fun
     }[case]
     code, _, err = run_cli(*args)
     assert code == 2 and says in err.strip().splitlines()[-1] and "Traceback" not in err, err
+
+
+@pytest.mark.parametrize("option", ["--name", "--group", "rename", "tag"])
+def test_control_characters_and_huge_names_are_refused(run_cli, small_function, db, option):
+    assert run_cli("learn", str(small_function), "--rollouts", "2", "--db", db)[0] == 0
+    for name in ("a\nb\x1b[31m", "a\x00b", "x" * 1_000_000):
+        args = {"--name": ("learn", str(small_function), "--name", name),
+                "--group": ("compare", str(small_function), "--seeds", "1", "--group", name),
+                "rename": ("runs", "rename", "1", name),
+                "tag": ("runs", "tag", "1", f"note={name}")}[option]
+        code, _, err = run_cli(*args, "--db", db)
+        assert code == 2 and ("control character" in err or "characters, got" in err), err
+        assert len(err) < 500  # one line, not the name
+    assert [r.name for r in runs_in(db)] == ["function-1"]
+
+
+def test_an_experiment_name_with_a_control_character_is_refused(run_cli, small_function, db):
+    small_function.write_text('name = "a\\u0000b"\n' + small_function.read_text().split("\n", 3)[3])
+    code, _, err = run_cli("learn", str(small_function), "--db", db)
+    assert code == 2 and "name: Value error, has the control character" in err, err
