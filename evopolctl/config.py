@@ -261,7 +261,16 @@ class Experiment(_Strict):
 
 
 def validate_experiment(doc: dict, source: str = "experiment") -> Experiment:
-    """Validate a parsed experiment document; problems become a :class:`ConfigError`."""
+    """Validate a parsed experiment document; problems become a :class:`ConfigError`.
+
+    An empty ``[task]`` table takes its defaults, as every table does: the default task
+    (experiment 1); a task table without ``kind`` is refused naming the kinds there are.
+    """
+    task = doc.get("task")
+    if isinstance(task, dict) and "kind" not in task:
+        if task:
+            raise ConfigError(f"{source}: task.kind: missing; give one of {', '.join(TASK_KINDS)}")
+        doc = {**doc, "task": {"kind": FunctionTaskParams().kind}}
     return validate(Experiment, doc, source, drop=TASK_KINDS)
 
 

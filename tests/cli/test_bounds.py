@@ -91,3 +91,14 @@ def test_an_experiment_name_with_a_control_character_is_refused(run_cli, small_f
     small_function.write_text('name = "a\\u0000b"\n' + small_function.read_text().split("\n", 3)[3])
     code, _, err = run_cli("learn", str(small_function), "--db", db)
     assert code == 2 and "name: Value error, has the control character" in err, err
+
+
+def test_an_empty_task_table_takes_the_default_task_and_one_without_kind_names_the_kinds(run_cli, tmp_path, db):
+    empty = tmp_path / "empty-task.toml"
+    empty.write_text("[learner]\nn_iter = 3\n[schedule]\n[task]\n")
+    code, out, err = run_cli("learn", str(empty), "--db", db, "--json")
+    assert code == 0 and '"task": "function"' in out, err
+    kindless = tmp_path / "kindless.toml"
+    kindless.write_text("[learner]\n[schedule]\n[task]\nk = 2.0\n")
+    code, _, err = run_cli("learn", str(kindless), "--db", db)
+    assert code == 2 and "task.kind: missing; give one of function, obstacles, walking, python, gymnasium" in err, err
