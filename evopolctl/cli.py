@@ -14,7 +14,7 @@ import typer
 import evopolctl
 from evopolctl.commands import admin, gait, inspect, learning, report, robot, sim, study
 from evopolctl.commands.common import err, say
-from evopolctl.errors import BadInput, EvopolError
+from evopolctl.errors import BadInput, EvopolError, interrupt_exit_code
 
 app = typer.Typer(
     name="evopolctl",
@@ -59,9 +59,9 @@ def main(argv: list[str] | None = None) -> None:
     except EvopolError as exc:
         say("failed", "red", str(exc))
         sys.exit(1)
-    except KeyboardInterrupt:
+    except KeyboardInterrupt as exc:
         err.print("interrupted")
-        sys.exit(130)
+        sys.exit(interrupt_exit_code(exc))
     except typer.Exit as exc:
         sys.exit(exc.exit_code)
     except typer.Abort:

@@ -13,6 +13,20 @@ def control_character(text: str) -> str | None:
     return next((c for c in text if unicodedata.category(c) == "Cc"), None)
 
 
+class Terminated(KeyboardInterrupt):
+    """SIGTERM or SIGHUP while learning: handled as Ctrl-C is (the run stays resumable, the
+    command prints how to resume), and the command exits 128 + the signal's number."""
+
+    def __init__(self, signum: int):
+        super().__init__(signum)
+        self.signum = signum
+
+
+def interrupt_exit_code(exc: KeyboardInterrupt) -> int:
+    """The exit code of a command stopped by ``exc``: 130 for Ctrl-C, 143 SIGTERM, 129 SIGHUP."""
+    return 128 + (exc.signum if isinstance(exc, Terminated) else 2)
+
+
 class EvopolError(Exception):
     """Base of every error evopolctl raises on purpose."""
 

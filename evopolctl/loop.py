@@ -264,23 +264,30 @@ def check_resumable(run: RunInfo) -> None:
                 "start a new run with `evopolctl learn` or restore the file")
 
 
+#: The signals that stop learning: held during a commit (Ctrl-C; SIGTERM and SIGHUP, which
+#: the command line turns into :class:`~evopolctl.errors.Terminated`).
+STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)
+
+
 @contextlib.contextmanager
-def _sigint_deferred() -> Iterator[None]:
-    """Hold Ctrl-C until the block is done, so a commit is never cut in half by Python; then
-    deliver it as the process would have without the block (KeyboardInterrupt, or nothing where
-    SIGINT is ignored, as in a job started in the background)."""
-    received: list[object] = []
+def _signals_deferred() -> Iterator[None]:
+    """Hold Ctrl-C, SIGTERM and SIGHUP until the block is done, so a commit is never cut in
+    half by Python; then deliver each as the process would have without the block
+    (KeyboardInterrupt, the command line's handler, the default, or nothing where it is
+    ignored, as SIGINT in a job started in the background)."""
+    received: list[int] = []
     try:
-        previous = signal.signal(signal.SIGINT, lambda *a: received.append(a))
+        previous = {sig: signal.signal(sig, lambda signum, _: received.append(signum)) for sig in STOP_SIGNALS}
     except ValueError:  # not the main thread: nothing to defer
         yield
         return
     try:
         yield
     finally:
-        signal.signal(signal.SIGINT, previous)
-        if received:
-            signal.raise_signal(signal.SIGINT)
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
+        for sig in dict.fromkeys(received):
+            signal.raise_signal(sig)
 
 
 def _stored_knots(params: np.ndarray) -> np.ndarray:
@@ -460,7 +467,7 @@ class HeldRun:
             code (stored): the run stops.
         """
         self._heartbeat.check()
-        with _sigint_deferred():
+        with _signals_deferred():
             self._store.write(self.run.run_id, step.encoded or encode_rollout(step.record, step.state, step.reparams))
         if step.event is None:
             raise RunAborted(self.run.run_id, step.record.index, step.record.reason or "aborted")

@@ -4,8 +4,10 @@ from __future__ import annotations
 
 import os
 import shlex
+import signal
 import time
-from collections.abc import Sequence
+from collections.abc import Iterator, Sequence
+from contextlib import contextmanager
 from pathlib import Path
 from typing import Annotated
 
@@ -16,7 +18,7 @@ from evopolctl.commands.common import DbOpt, JsonOpt, err, print_json, resume_hi
 from evopolctl.commands.progress import Pause, clock, every_s, progress
 from evopolctl.compare import DEFAULT_VARIANTS, VARIANTS, parse_sweep_param, run_comparison, study_points
 from evopolctl.config import MAX_SEED, MAX_SEEDS, MAX_SWEEP_POINTS, load_experiment
-from evopolctl.errors import BadInput
+from evopolctl.errors import BadInput, Terminated, interrupt_exit_code
 from evopolctl.extras import check_before_runs
 from evopolctl.headline import headline
 from evopolctl.store.domain import RunStatus
@@ -57,6 +59,28 @@ def _robot_task(experiment, robot: str | None, yes: bool, workers: int, pause: P
                                                operator=operator_for(yes, console=err, hold=pause)))
 
 
+@contextmanager
+def stops_as_ctrl_c() -> Iterator[None]:
+    """SIGTERM and SIGHUP stop learning as Ctrl-C does (:class:`Terminated` is a
+    KeyboardInterrupt): every finished rollout stored, the run left interrupted, the resume
+    hint printed. A signal that is ignored already (``nohup``) stays ignored."""
+    def stop(signum: int, _frame: object) -> None:
+        raise Terminated(signum)
+
+    previous = {sig: signal.signal(sig, stop) for sig in (signal.SIGTERM, signal.SIGHUP)
+                if signal.getsignal(sig) is signal.SIG_DFL}
+    try:
+        yield
+    finally:
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
+
+
+def stopped_by(exc: KeyboardInterrupt) -> str:
+    """What the message calls the stop: ``interrupted`` (Ctrl-C), ``stopped by SIGTERM``."""
+    return f"stopped by {signal.Signals(exc.signum).name}" if isinstance(exc, Terminated) else "interrupted"
+
+
 def useful_workers(workers: int, jobs: int, unit: str, why: str) -> int:
     """``workers``, or ``jobs`` (how many ``unit``s can run at once, because of ``why``) with a
     warning where fewer are useful: each extra worker starts, waits idle and costs memory."""
@@ -89,7 +113,7 @@ def _drive(store: RolloutStore, run, max_rollouts: int | None, db: str | None, a
     again = pool_options(workers, backend, address) + ([] if robot is None else ["--robot", robot])
     started = time.monotonic()
     try:
-        with progress(total, f"run {run.run_id}", lambda: headline(store, run).text(), pause) as bar, \
+        with stops_as_ctrl_c(), progress(total, f"run {run.run_id}", lambda: headline(store, run).text(), pause) as bar, \
                 api.evaluator(run, workers, backend, address) as evaluator:
             def tick(ev: loop.RolloutEvent) -> None:
                 next_index[0] = ev.index + 1
@@ -97,9 +121,10 @@ def _drive(store: RolloutStore, run, max_rollouts: int | None, db: str | None, a
 
             finished = loop.learn(store, run, task=task, max_rollouts=max_rollouts, on_rollout=tick,
                                   evaluator=evaluator)
-    except KeyboardInterrupt:
-        err.print(f"interrupted: run {run.run_id} is stored and resumable; resume with:\n  {resume_hint(run.run_id, db, again)}")
-        raise typer.Exit(130)
+    except KeyboardInterrupt as exc:
+        err.print(f"{stopped_by(exc)}: run {run.run_id} is stored and resumable; resume with:\n  "
+                  f"{resume_hint(run.run_id, db, again)}")
+        raise typer.Exit(interrupt_exit_code(exc))
     except WorkerLost as exc:
         say("stopped", "yellow", f"{exc}; every finished rollout is stored; resume with: {resume_hint(run.run_id, db, again)}")
         raise typer.Exit(1)
@@ -219,14 +244,15 @@ def compare(
             bar.advance(1, f"{variant} seed {seed}")
 
         try:
-            doc = run_comparison(store, experiment, seeds=seeds, seed_base=seed_base,
-                                 source=os.path.abspath(file), on_rollout=tick,
-                                 workers=workers, backend=backend, address=address,
-                                 variants=chosen, sweep_points=sweep_points, group=group_name, sweep_params=swept)
-        except KeyboardInterrupt:
-            err.print(f"interrupted: every finished rollout is stored; continue the comparison with:\n  {hint}",
+            with stops_as_ctrl_c():
+                doc = run_comparison(store, experiment, seeds=seeds, seed_base=seed_base,
+                                     source=os.path.abspath(file), on_rollout=tick,
+                                     workers=workers, backend=backend, address=address, variants=chosen,
+                                     sweep_points=sweep_points, group=group_name, sweep_params=swept)
+        except KeyboardInterrupt as exc:
+            err.print(f"{stopped_by(exc)}: every finished rollout is stored; continue the comparison with:\n  {hint}",
                       highlight=False)
-            raise typer.Exit(130)
+            raise typer.Exit(interrupt_exit_code(exc))
         except WorkerLost as exc:
             say("stopped", "yellow", f"{exc}; every finished rollout is stored; continue the comparison with: {hint}")
             raise typer.Exit(1)

@@ -25,3 +25,11 @@ class RunLeased(StoreInputError):
 
 class LeaseLost(StoreError):
     """This process's lease on a run was taken over (its heartbeat went stale)."""
+
+
+class RunDeleted(LeaseLost):
+    """The run this process learns was deleted by another command (``runs delete``)."""
+
+    def __init__(self, run_id: int):
+        super().__init__(f"run {run_id} was deleted by another command (evopolctl runs delete) while this process "
+                         "learned it; nothing more is stored")

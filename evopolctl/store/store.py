@@ -53,7 +53,8 @@ from evopolctl.store.domain import (
     RunInfo,
     RunStatus,
 )
-from evopolctl.store.errors import DuplicateRunName, LeaseLost, RolloutIndexConflict, RolloutNotFound, RunLeased
+from evopolctl.store.errors import (DuplicateRunName, LeaseLost, RolloutIndexConflict, RolloutNotFound, RunDeleted,
+                                    RunLeased)
 from evopolctl.store.models import (
     LearnerStateModel,
     ReparametrizationModel,
@@ -476,6 +477,8 @@ class RolloutStore:
         with self._session(write=True) as s:
             renewed = s.execute(update(RunModel).where(RunModel.id == lease.run_id, RunModel.lease_token == lease.token)
                                 .values(heartbeat_at=_now())).rowcount
+            if not renewed and s.get(RunModel, lease.run_id) is None:
+                raise RunDeleted(lease.run_id)
         if not renewed:
             raise LeaseLost(f"run {lease.run_id}: another process took it over; this one stops")
 
@@ -572,7 +575,10 @@ class RolloutStore:
             self._checkpointer.wrote(sum(len(t.data) for _, t in traces) + len(state_json) + len(row["metrics"]))
 
     def _index_conflict(self, s: Session, run_id: int, index: int) -> StoreError:
-        n = self._run_row(s, run_id).n_rollouts
+        row = s.get(RunModel, run_id)
+        if row is None:
+            return RunDeleted(run_id)
+        n = row.n_rollouts
         return RolloutIndexConflict(
             f"run {run_id} has {n} rollouts, so the next is index {n}, not {index}: "
             + ("that rollout is stored already" if index < n else "rollouts would be skipped")

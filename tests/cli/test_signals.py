@@ -1,0 +1,39 @@
+"""SIGTERM and SIGHUP stop learning as Ctrl-C does, and a run deleted while it is learned says so."""
+
+import signal
+
+import pytest
+
+from evopolctl.store.store import RolloutStore
+
+from .conftest import cli
+from .test_interrupts import long_function, start, wait_for_rollouts
+
+pytestmark = pytest.mark.slow
+
+
+@pytest.mark.parametrize("sig, code", [(signal.SIGTERM, 143), (signal.SIGHUP, 129)])
+def test_sigterm_and_sighup_leave_a_resumable_run_and_print_the_resume_command(tmp_path, sig, code):
+    db = str(tmp_path / "sig.db")
+    proc = start("learn", str(long_function(tmp_path, 3000)), "--db", db, "--seed", "5")
+    wait_for_rollouts(db, 20)
+    proc.send_signal(sig)
+    _, err = proc.communicate(timeout=60)
+    assert proc.returncode == code, err
+    assert f"stopped by {sig.name}: run 1 is stored and resumable; resume with:" in err
+    assert f"evopolctl resume 1 --db {db}" in err
+    with RolloutStore(db, create=False) as store:
+        run = store.get_run(1)
+        assert run.status.value == "interrupted"
+        assert [r.index for r in store.rollouts(1)] == list(range(run.n_rollouts))
+
+
+def test_a_run_deleted_while_it_is_learned_stops_its_learner_saying_so(tmp_path):
+    db = str(tmp_path / "del.db")
+    proc = start("learn", str(long_function(tmp_path, 3000)), "--db", db)
+    wait_for_rollouts(db, 20)
+    cli("runs", "delete", "1", "--yes", "--db", db)
+    _, err = proc.communicate(timeout=60)
+    assert proc.returncode == 1, err
+    assert "run 1 was deleted by another command (evopolctl runs delete) while this process learned it" in err, err
+    assert "no run with id" not in err
