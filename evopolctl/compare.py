@@ -26,6 +26,7 @@ from evopolctl.errors import BadInput
 from evopolctl.loop import (BASELINES, SWEEP_POINTS, RolloutEvent, learn, setting_table, start_run,
                             variant_experiment, with_overrides)
 from evopolctl.store.domain import RolloutStatus, RunInfo, RunStatus
+from evopolctl.store.errors import DuplicateRunName, RunLeased
 from evopolctl.store.store import RolloutStore
 from evopolctl.tasks import Task, make_task
 from evopolctl.tasks.user import check_source
@@ -125,11 +126,37 @@ def plan_runs(store: RolloutStore, experiment: Experiment, *, group: str, varian
         if run is not None:
             check_source(f"{run.run_id} ({run.name})", run.config.get("task"), task, allow_changed=False,
                          remedy="choose another --group")
-    return [(variant, seed, existing.get(run_name(group, variant, seed)) or start_run(
-        store, variant_experiment(experiment, variant), seed=seed, name=run_name(group, variant, seed), source=source,
-        group=group, variant=variant, sweep_points=sweep_points if variant == "sweep" else None, task=task,
-        overrides=overrides, study=study))
-        for variant, seed in jobs]
+    planned = []
+    for variant, seed in jobs:
+        name = run_name(group, variant, seed)
+        try:
+            run = existing.get(name) or start_run(
+                store, variant_experiment(experiment, variant), seed=seed, name=name, source=source, group=group,
+                variant=variant, sweep_points=sweep_points if variant == "sweep" else None, task=task,
+                overrides=overrides, study=study)
+        except DuplicateRunName:  # made since the group was read: another compare of the group started too
+            raise _learned_elsewhere(store, group) from None
+        planned.append((variant, seed, run))
+    return planned
+
+
+#: Seconds a comparison that finds its group being made by another process waits to learn which.
+GROUP_HOLDER_WAIT_S = 5.0
+
+
+def _learned_elsewhere(store: RolloutStore, group: str) -> BadInput:
+    """The refusal of a comparison whose group another process is creating and learning: it
+    names that process once it holds one of the group's runs (it creates them all first)."""
+    deadline = time.monotonic() + GROUP_HOLDER_WAIT_S
+    while True:
+        runs = store.list_runs(group=group)
+        holder = next((r.holder for r in runs if r.holder is not None), None)
+        if holder is not None or time.monotonic() > deadline:
+            break
+        time.sleep(0.1)
+    who = f"pid {holder[1]} on host {holder[0]}" if holder else f"a process on host {runs[0].host}"
+    return BadInput(f"group {group!r} is being learned by another process ({who}): wait for it to finish, or "
+                    "continue the group with the same command once it has stopped")
 
 
 def run_comparison(store: RolloutStore, experiment: Experiment, *, seeds: int, seed_base: int = 0,
@@ -185,7 +212,10 @@ def run_comparison(store: RolloutStore, experiment: Experiment, *, seeds: int, s
     if workers == 1 and backend is Backend.LOCAL:
         for variant, seed, run, point_task in todo:
             callback = None if on_rollout is None else (lambda ev, v=variant, s=seed: on_rollout(v, s, ev))
-            learn(store, run, task=point_task, on_rollout=callback)
+            try:
+                learn(store, run, task=point_task, on_rollout=callback)
+            except RunLeased:  # another compare of the group learns it now
+                raise _learned_elsewhere(store, run.group) from None
     elif todo:
         with make_pool(workers, backend, address, warm, (experiment.model_dump(mode="json"),)) as pool:
             learn_runs(store, [run for _, _, run, _ in todo], pool, None if on_rollout is None else (

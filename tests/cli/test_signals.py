@@ -37,3 +37,16 @@ def test_a_run_deleted_while_it_is_learned_stops_its_learner_saying_so(tmp_path)
     assert proc.returncode == 1, err
     assert "run 1 was deleted by another command (evopolctl runs delete) while this process learned it" in err, err
     assert "no run with id" not in err
+
+
+def test_two_compares_of_one_group_started_together_the_second_names_the_first(tmp_path):
+    exp = long_function(tmp_path, 400)
+    db = str(tmp_path / "race.db")
+    cli("runs", "list", "--db", db, check=2)  # no store yet: both start from nothing
+    first, second = (start("compare", str(exp), "--seeds", "2", "--group", "G1", "--db", db) for _ in range(2))
+    (_, err1), (_, err2) = first.communicate(timeout=300), second.communicate(timeout=300)
+    codes = sorted([(first.returncode, err1, second.pid), (second.returncode, err2, first.pid)])
+    (ok, _, _), (refused, says, winner) = codes
+    assert (ok, refused) == (0, 2), (err1, err2)
+    assert f"group 'G1' is being learned by another process (pid {winner} on host " in says, says
+    assert "choose another name" not in says
