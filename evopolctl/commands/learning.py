@@ -14,7 +14,8 @@ from typing import Annotated
 import typer
 
 from evopolctl import api, loop
-from evopolctl.commands.common import DbOpt, JsonOpt, err, print_json, resume_hint, run_doc, say, with_db
+from evopolctl.commands.common import (DbOpt, JsonOpt, check_store_folder, err, print_json, resume_hint, run_doc, say,
+                                       with_db)
 from evopolctl.commands.progress import Pause, clock, every_s, progress
 from evopolctl.compare import DEFAULT_VARIANTS, VARIANTS, parse_sweep_param, run_comparison, study_points
 from evopolctl.config import MAX_SEED, MAX_SEEDS, MAX_SWEEP_POINTS, load_experiment
@@ -170,6 +171,7 @@ def learn(
     # Built before the run is created: a bad entry leaves no run behind.
     task = _robot_task(experiment, robot, yes, workers, pause, str(file)) or make_task(experiment)
     check_before_runs(backend=backend, robot=robot)
+    check_store_folder(db)
     with RolloutStore(db) as store:
         run = loop.start_run(store, experiment, seed=seed, name=name, source=os.path.abspath(file), task=task)
         _drive(store, run, rollouts, db, as_json, workers, backend, address, task, pause, robot)
@@ -229,6 +231,7 @@ def compare(
     if unknown or not chosen:
         raise BadInput(f"--variants: unknown {unknown or 'empty'}; choose from {', '.join(VARIANTS)}")
     check_before_runs(variants=chosen, backend=backend)
+    check_store_folder(db)
     kind = "study" if swept else "compare"
     group_name = group or f"{experiment.name or experiment.task.kind}-{kind}-{int(time.time() * 1000)}"
     per_run = experiment.learner.n_rollouts

@@ -146,3 +146,13 @@ def test_db_upgrade_of_a_missing_file_is_refused_unless_create(run_cli, tmp_path
     assert not path.parent.exists()  # neither the file nor its folder
     code, _, err = run_cli("db", "upgrade", "--db", str(path), "--create")
     assert code == 0 and path.exists(), err
+
+
+def test_learn_and_compare_never_make_the_folder_of_a_mistyped_db(run_cli, small_function, tmp_path, monkeypatch):
+    path = tmp_path / "tpyo" / "evopol.db"
+    for command in (("learn",), ("compare", "--seeds", "1")):
+        code, _, err = run_cli(command[0], str(small_function), *command[1:], "--db", str(path))
+        assert code == 2 and f"there is no folder {path.parent}" in err, err
+    monkeypatch.setenv("EVOPOL_DB", str(path))
+    assert run_cli("learn", str(small_function))[0] == 2
+    assert not path.parent.exists()
