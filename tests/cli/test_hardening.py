@@ -290,6 +290,7 @@ def _read_only(folder) -> list[str]:
 
 def test_a_store_on_a_read_only_file_system_can_be_listed(small_function, tmp_path):
     folder = tmp_path / "ro"
+    folder.mkdir()  # learn makes no folder for a --db path
     db = str(folder / "store.db")
     cli("learn", str(small_function), "--db", db, "--rollouts", "3")
     before = (folder / "store.db").read_bytes()
