@@ -29,13 +29,13 @@ from pydantic import ValidationError
 
 from evopolctl.coman import MODEL_VERSION
 from evopolctl.config import Experiment, ScheduleKind, load_experiment
-from evopolctl.errors import BadInput, EvopolError, ResumeRefused, RolloutAborted, StoreError
+from evopolctl.errors import BadInput, EvopolError, ResumeRefused, RolloutAborted, RunNotFound, StoreError
 from evopolctl.learners.power import Candidate, EliteEntry, PoWER
 from evopolctl.learners.schedules import Progress, initial_resolution, next_resolution
 from evopolctl.learners.sweep import ConstantSweep
 from evopolctl.policy import SplinePolicy
 from evopolctl.store.domain import Lease, Reparametrization, Rollout, RolloutRecord, RunInfo, RunStatus
-from evopolctl.store.errors import LeaseLost
+from evopolctl.store.errors import LeaseLost, RunDeleted
 from evopolctl.store.store import EncodedRollout, RolloutStore, encode_rollout, lease_ttl
 from evopolctl.tasks import Outcome, RolloutStatus, SeededTask, Task, make_task, rollout_seed
 from evopolctl.tasks.user import failure_budget, source_of
@@ -467,8 +467,11 @@ class HeldRun:
             code (stored): the run stops.
         """
         self._heartbeat.check()
-        with _signals_deferred():
-            self._store.write(self.run.run_id, step.encoded or encode_rollout(step.record, step.state, step.reparams))
+        try:
+            with _signals_deferred():
+                self._store.write(self.run.run_id, step.encoded or encode_rollout(step.record, step.state, step.reparams))
+        except RunNotFound:  # it existed when this process took it: another command deleted it
+            raise RunDeleted(self.run.run_id) from None
         if step.event is None:
             raise RunAborted(self.run.run_id, step.record.index, step.record.reason or "aborted")
         self._failures.add(self.run.run_id, step.record)

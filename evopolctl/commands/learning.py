@@ -165,11 +165,11 @@ def learn(
     experiment = load_experiment(file)
     every_s()  # a bad EVOPOL_PROGRESS_EVERY is refused before the run exists, not after
     check_pool_args(workers, backend, address)
-    workers = useful_workers(workers, experiment.learner.batch_size, "rollout",
-                             f"learner.batch_size = {experiment.learner.batch_size}")
     pause = Pause()
     # Built before the run is created: a bad entry leaves no run behind.
     task = _robot_task(experiment, robot, yes, workers, pause, str(file)) or make_task(experiment)
+    workers = useful_workers(workers, experiment.learner.batch_size, "rollout",
+                             f"learner.batch_size = {experiment.learner.batch_size}")
     check_before_runs(backend=backend, robot=robot)
     check_store_folder(db)
     with RolloutStore(db) as store:
@@ -194,11 +194,11 @@ def resume(
         info = store.get_run(run)
         loop.check_resumable(info)
         check_pool_args(workers, backend, address)
-        batch = loop.experiment_of(info).learner.batch_size
-        workers = useful_workers(workers, batch, "rollout", f"learner.batch_size = {batch}")
         pause = Pause()
         task = _robot_task(loop.experiment_of(info), robot, yes, workers, pause, f"run {info.run_id} ({info.name})") \
             or api.resumable_task(store, info, allow_changed_task=allow_changed_task)
+        batch = loop.experiment_of(info).learner.batch_size
+        workers = useful_workers(workers, batch, "rollout", f"learner.batch_size = {batch}")
         check_before_runs(backend=backend, robot=robot)
         info = store.get_run(info.run_id)  # its config records an allowed change
         _drive(store, info, rollouts, db, as_json, workers, backend, address, task, pause, robot)

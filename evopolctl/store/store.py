@@ -575,10 +575,7 @@ class RolloutStore:
             self._checkpointer.wrote(sum(len(t.data) for _, t in traces) + len(state_json) + len(row["metrics"]))
 
     def _index_conflict(self, s: Session, run_id: int, index: int) -> StoreError:
-        row = s.get(RunModel, run_id)
-        if row is None:
-            return RunDeleted(run_id)
-        n = row.n_rollouts
+        n = self._run_row(s, run_id).n_rollouts
         return RolloutIndexConflict(
             f"run {run_id} has {n} rollouts, so the next is index {n}, not {index}: "
             + ("that rollout is stored already" if index < n else "rollouts would be skipped")
