@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import csv
 import os
+import shlex
 import sys
 from collections.abc import Callable, Sequence
 from enum import Enum
@@ -122,6 +123,19 @@ DbOpt = Annotated[
 ]
 
 
+def check_store_folder(db: str | None) -> None:
+    """Refuse a ``--db`` (or ``EVOPOL_DB``) SQLite path whose folder does not exist: a typo is
+    not a place to make folders in. Only the default store's folder (runs/) is made."""
+    from sqlalchemy.engine import make_url
+
+    from evopolctl.store.database import ENV_VAR, resolve_url, sqlite_path
+
+    given = db or os.environ.get(ENV_VAR)
+    path = sqlite_path(make_url(resolve_url(given))) if given else None
+    if path is not None and not path.parent.is_dir():
+        raise BadInput(f"--db {path}: there is no folder {path.parent}; check the path, or make the folder first")
+
+
 def print_json(doc: Any) -> None:
     """Write ``doc`` as one JSON document on stdout (numpy scalars and arrays allowed; NaN and
     infinities, which JSON has not, become null)."""
@@ -175,6 +189,7 @@ def with_db(command: str, db: str | None) -> str:
     return hint if shown == db else f"{hint}   (the password is masked: put it back, or set {ENV_VAR})"
 
 
-def resume_hint(run_id: int, db: str | None) -> str:
-    """The command that resumes a run, with the same --db (:func:`with_db`)."""
-    return with_db(f"evopolctl resume {run_id}", db)
+def resume_hint(run_id: int, db: str | None, options: Sequence[str] = ()) -> str:
+    """The command that resumes a run, with ``options`` (the words a resume needs again, such
+    as ``--robot ADDR``) and the same --db (:func:`with_db`)."""
+    return with_db(shlex.join(["evopolctl", "resume", str(run_id), *options]), db)

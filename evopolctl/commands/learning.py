@@ -4,18 +4,22 @@ from __future__ import annotations
 
 import os
 import shlex
+import signal
 import time
+from collections.abc import Iterator, Sequence
+from contextlib import contextmanager
 from pathlib import Path
 from typing import Annotated
 
 import typer
 
 from evopolctl import api, loop
-from evopolctl.commands.common import DbOpt, JsonOpt, err, print_json, resume_hint, run_doc, say, with_db
-from evopolctl.commands.progress import clock, progress
+from evopolctl.commands.common import (DbOpt, JsonOpt, check_store_folder, err, print_json, resume_hint, run_doc, say,
+                                       with_db)
+from evopolctl.commands.progress import Pause, clock, every_s, progress
 from evopolctl.compare import DEFAULT_VARIANTS, VARIANTS, parse_sweep_param, run_comparison, study_points
 from evopolctl.config import MAX_SEED, MAX_SEEDS, MAX_SWEEP_POINTS, load_experiment
-from evopolctl.errors import BadInput
+from evopolctl.errors import BadInput, Terminated, interrupt_exit_code
 from evopolctl.extras import check_before_runs
 from evopolctl.headline import headline
 from evopolctl.store.domain import RunStatus
@@ -34,12 +38,16 @@ RolloutsOpt = Annotated[int | None, typer.Option("--rollouts", min=1, help="Stop
 
 
 
-def _robot_task(experiment, robot: str | None, yes: bool, workers: int) -> Task | None:
+def _robot_task(experiment, robot: str | None, yes: bool, workers: int, pause: Pause, what: str) -> Task | None:
     """The experiment's task on the robot behind ``robot``, or None (the file's own executor).
 
-    Built before a run is created, so a bad address or a missing secret leaves no run.
+    Built before a run is created, so a bad address or a missing secret leaves no run. The
+    operator prints through the command's console and ``pause`` stops its bar while asking.
+    ``what`` (the file, or the run being resumed) names the experiment in a refusal.
     """
     if robot is None:
+        if getattr(experiment.task, "executor", None) == "robot":
+            raise BadInput(f"{what}: task.executor = \"robot\": name the robot's bridge with --robot tcp://HOST:PORT")
         return None
     if workers != 1:
         raise BadInput("--robot drives one robot: it takes no --workers")
@@ -48,47 +56,96 @@ def _robot_task(experiment, robot: str | None, yes: bool, workers: int) -> Task 
     from evopolctl.robot.client.adapter import RobotExecutor
     from evopolctl.robot.client.operator import operator_for
 
-    return make_task(experiment, RobotExecutor(robot, sim_params=experiment.task.sim, operator=operator_for(yes)))
+    return make_task(experiment, RobotExecutor(robot, sim_params=experiment.task.sim,
+                                               operator=operator_for(yes, console=err, hold=pause)))
+
+
+@contextmanager
+def stops_as_ctrl_c() -> Iterator[None]:
+    """SIGTERM and SIGHUP stop learning as Ctrl-C does (:class:`Terminated` is a
+    KeyboardInterrupt): every finished rollout stored, the run left interrupted, the resume
+    hint printed. A signal that is ignored already (``nohup``) stays ignored."""
+    def stop(signum: int, _frame: object) -> None:
+        raise Terminated(signum)
+
+    previous = {sig: signal.signal(sig, stop) for sig in (signal.SIGTERM, signal.SIGHUP)
+                if signal.getsignal(sig) is signal.SIG_DFL}
+    try:
+        yield
+    finally:
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
+
+
+def stopped_by(exc: KeyboardInterrupt) -> str:
+    """What the message calls the stop: ``interrupted`` (Ctrl-C), ``stopped by SIGTERM``."""
+    return f"stopped by {signal.Signals(exc.signum).name}" if isinstance(exc, Terminated) else "interrupted"
+
+
+def useful_workers(workers: int, jobs: int, unit: str, why: str) -> int:
+    """``workers``, or ``jobs`` (how many ``unit``s can run at once, because of ``why``) with a
+    warning where fewer are useful: each extra worker starts, waits idle and costs memory."""
+    if workers <= jobs:
+        return workers
+    used = "1 worker (this process)" if jobs == 1 else f"{jobs} workers"
+    say("warning", "yellow", f"--workers {workers}: at most {jobs} {unit}{'s' * (jobs > 1)} run at a time ({why}); "
+        f"using {used}: more would only start, wait and slow the run")
+    return jobs
+
+
+def pool_options(workers: int, backend: Backend, address: str | None) -> list[str]:
+    """The worker options of a command line as given, for the next command to repeat."""
+    words = [] if workers == 1 else ["--workers", str(workers)]
+    words += [] if backend is Backend.LOCAL else ["--backend", backend.value]
+    return words + ([] if address is None else ["--address", address])
 
 
 def _drive(store: RolloutStore, run, max_rollouts: int | None, db: str | None, as_json: bool,
            workers: int = 1, backend: Backend = Backend.LOCAL, address: str | None = None,
-           task: Task | None = None) -> None:
+           task: Task | None = None, pause: Pause | None = None, robot: str | None = None) -> None:
     n_total = loop.experiment_of(run).learner.n_rollouts
     told = len(store.rollouts(run.run_id, told=True))  # aborted attempts are not the learner's rollouts
     total = min(n_total - told, max_rollouts or n_total)
+    next_index = [len(store.rollouts(run.run_id))]  # the store index of the rollout about to run
+    if pause is not None:
+        pause.where = lambda: f"run {run.run_id}, rollout {next_index[0]}"
+    # what resuming needs again: the robot (a run of executor = "robot" is refused without it)
+    # and the workers (the run's results do not depend on them; its speed does)
+    again = pool_options(workers, backend, address) + ([] if robot is None else ["--robot", robot])
     started = time.monotonic()
     try:
-        with progress(total, f"run {run.run_id}", lambda: headline(store, run).text()) as bar, \
+        with stops_as_ctrl_c(), progress(total, f"run {run.run_id}", lambda: headline(store, run).text(), pause) as bar, \
                 api.evaluator(run, workers, backend, address) as evaluator:
             def tick(ev: loop.RolloutEvent) -> None:
+                next_index[0] = ev.index + 1
                 bar.advance(1, f"knots {ev.resolution}")
 
             finished = loop.learn(store, run, task=task, max_rollouts=max_rollouts, on_rollout=tick,
                                   evaluator=evaluator)
-    except KeyboardInterrupt:
-        err.print(f"interrupted: run {run.run_id} is stored and resumable; resume with:\n  {resume_hint(run.run_id, db)}")
-        raise typer.Exit(130)
+    except KeyboardInterrupt as exc:
+        err.print(f"{stopped_by(exc)}: run {run.run_id} is stored and resumable; resume with:\n  "
+                  f"{resume_hint(run.run_id, db, again)}")
+        raise typer.Exit(interrupt_exit_code(exc))
     except WorkerLost as exc:
-        say("stopped", "yellow", f"{exc}; every finished rollout is stored; resume with: {resume_hint(run.run_id, db)}")
+        say("stopped", "yellow", f"{exc}; every finished rollout is stored; resume with: {resume_hint(run.run_id, db, again)}")
         raise typer.Exit(1)
     except loop.RunAborted as exc:
         say("aborted", "red", f"{exc}\nthe rollout is stored as aborted and was not learned from; "
-            f"when the fault is cleared, resume with:\n  {resume_hint(run.run_id, db)}")
+            f"when the fault is cleared, resume with:\n  {resume_hint(run.run_id, db, again)}")
         raise typer.Exit(1)
     if as_json:
         print_json(run_doc(finished))
-    print_summary(store, finished, db, time.monotonic() - started)
+    print_summary(store, finished, db, time.monotonic() - started, again)
 
 
-def print_summary(store: RolloutStore, run, db: str | None, elapsed: float) -> None:
+def print_summary(store: RolloutStore, run, db: str | None, elapsed: float, again: list[str]) -> None:
     """The end of ``learn``/``resume`` on stderr: the result in the task's units and what to do next."""
     err.print(f"run {run.run_id} ({run.name}): {run.status.value}, {run.n_rollouts} rollouts, {run.resolution} knots, "
               f"{clock(elapsed)}; {headline(store, run).text()}")
     if run.status is RunStatus.FINISHED:
         err.print(f"next: {with_db(f'evopolctl report {run.run_id}', db)}")
     else:
-        err.print(f"continue with: {resume_hint(run.run_id, db)}")
+        err.print(f"continue with: {resume_hint(run.run_id, db, again)}")
 
 
 def learn(
@@ -106,15 +163,18 @@ def learn(
 ) -> None:
     """Start a learning run from an experiment file and execute its rollouts."""
     experiment = load_experiment(file)
-    if robot is None and getattr(experiment.task, "executor", None) == "robot":
-        raise BadInput(f"{file}: task.executor = \"robot\": name the robot's bridge with --robot tcp://HOST:PORT")
+    every_s()  # a bad EVOPOL_PROGRESS_EVERY is refused before the run exists, not after
     check_pool_args(workers, backend, address)
+    pause = Pause()
     # Built before the run is created: a bad entry leaves no run behind.
-    task = _robot_task(experiment, robot, yes, workers) or make_task(experiment)
+    task = _robot_task(experiment, robot, yes, workers, pause, str(file)) or make_task(experiment)
+    workers = useful_workers(workers, experiment.learner.batch_size, "rollout",
+                             f"learner.batch_size = {experiment.learner.batch_size}")
     check_before_runs(backend=backend, robot=robot)
+    check_store_folder(db)
     with RolloutStore(db) as store:
         run = loop.start_run(store, experiment, seed=seed, name=name, source=os.path.abspath(file), task=task)
-        _drive(store, run, rollouts, db, as_json, workers, backend, address, task)
+        _drive(store, run, rollouts, db, as_json, workers, backend, address, task, pause, robot)
 
 
 def resume(
@@ -134,11 +194,14 @@ def resume(
         info = store.get_run(run)
         loop.check_resumable(info)
         check_pool_args(workers, backend, address)
-        task = _robot_task(loop.experiment_of(info), robot, yes, workers) or api.resumable_task(
-            store, info, allow_changed_task=allow_changed_task)
+        pause = Pause()
+        task = _robot_task(loop.experiment_of(info), robot, yes, workers, pause, f"run {info.run_id} ({info.name})") \
+            or api.resumable_task(store, info, allow_changed_task=allow_changed_task)
+        batch = loop.experiment_of(info).learner.batch_size
+        workers = useful_workers(workers, batch, "rollout", f"learner.batch_size = {batch}")
         check_before_runs(backend=backend, robot=robot)
         info = store.get_run(info.run_id)  # its config records an allowed change
-        _drive(store, info, rollouts, db, as_json, workers, backend, address, task)
+        _drive(store, info, rollouts, db, as_json, workers, backend, address, task, pause, robot)
 
 
 def compare(
@@ -161,33 +224,40 @@ def compare(
 ) -> None:
     """Fixed (knots_to knots) vs the file's evolving schedule over many seeds (the paper's Fig. 4, 6), and baselines; with --sweep-param, a study over settings."""
     experiment = load_experiment(file)
+    every_s()  # before any run exists
     swept = [parse_sweep_param(text, experiment) for text in sweep_param or []]
     chosen = tuple(v.strip() for v in variants.split(",") if v.strip())
     unknown = sorted(set(chosen) - set(VARIANTS))
     if unknown or not chosen:
         raise BadInput(f"--variants: unknown {unknown or 'empty'}; choose from {', '.join(VARIANTS)}")
     check_before_runs(variants=chosen, backend=backend)
+    check_store_folder(db)
     kind = "study" if swept else "compare"
     group_name = group or f"{experiment.name or experiment.task.kind}-{kind}-{int(time.time() * 1000)}"
     per_run = experiment.learner.n_rollouts
     sizes = {v: (sweep_points, 1) if v == "sweep" else (per_run, seeds) for v in chosen}
     n_points = len(study_points(swept)) if swept else 1
+    n_runs = n_points * sum(k for _, k in sizes.values())
+    check_pool_args(workers, backend, address)
+    workers = useful_workers(workers, n_runs, "run", f"the comparison has {n_runs}")
+    hint = compare_hint(file, group_name, seeds, seed_base, chosen, sweep_points, db, sweep_param,
+                        pool_options(workers, backend, address))
     with RolloutStore(db) as store, progress(n_points * sum(n * k for n, k in sizes.values()), kind) as bar:
         def tick(variant: str, seed: int, ev: loop.RolloutEvent) -> None:
             bar.advance(1, f"{variant} seed {seed}")
 
         try:
-            doc = run_comparison(store, experiment, seeds=seeds, seed_base=seed_base,
-                                 source=os.path.abspath(file), on_rollout=tick,
-                                 workers=workers, backend=backend, address=address,
-                                 variants=chosen, sweep_points=sweep_points, group=group_name, sweep_params=swept)
-        except KeyboardInterrupt:
-            err.print(f"interrupted: every finished rollout is stored; continue the comparison with:\n  "
-                      f"{compare_hint(file, group_name, seeds, seed_base, chosen, sweep_points, db, sweep_param)}", highlight=False)
-            raise typer.Exit(130)
+            with stops_as_ctrl_c():
+                doc = run_comparison(store, experiment, seeds=seeds, seed_base=seed_base,
+                                     source=os.path.abspath(file), on_rollout=tick,
+                                     workers=workers, backend=backend, address=address, variants=chosen,
+                                     sweep_points=sweep_points, group=group_name, sweep_params=swept)
+        except KeyboardInterrupt as exc:
+            err.print(f"{stopped_by(exc)}: every finished rollout is stored; continue the comparison with:\n  {hint}",
+                      highlight=False)
+            raise typer.Exit(interrupt_exit_code(exc))
         except WorkerLost as exc:
-            say("stopped", "yellow", f"{exc}; every finished rollout is stored; continue the comparison with: "
-                f"{compare_hint(file, group_name, seeds, seed_base, chosen, sweep_points, db, sweep_param)}")
+            say("stopped", "yellow", f"{exc}; every finished rollout is stored; continue the comparison with: {hint}")
             raise typer.Exit(1)
     if as_json:
         print_json(doc)
@@ -208,16 +278,16 @@ def compare(
 
 
 def compare_hint(file: Path, group: str, seeds: int, seed_base: int, variants: tuple[str, ...], sweep_points: int,
-                 db: str | None, sweep_param: list[str] | None = None) -> str:
-    """The command that continues an interrupted comparison (the same runs, resumed), with the
-    same --db (:func:`~evopolctl.commands.common.with_db`)."""
+                 db: str | None, sweep_param: list[str] | None = None, options: Sequence[str] = ()) -> str:
+    """The command that continues an interrupted comparison (the same runs, resumed), with
+    ``options`` (the worker options given) and the same --db (:func:`~evopolctl.commands.common.with_db`)."""
     words = ["evopolctl", "compare", str(file), "--group", group, "--seeds", str(seeds), "--seed-base", str(seed_base),
              "--variants", ",".join(variants)]
     if "sweep" in variants:
         words += ["--sweep-points", str(sweep_points)]
     for text in sweep_param or []:
         words += ["--sweep-param", text]
-    return with_db(" ".join(shlex.quote(w) for w in words), db)
+    return with_db(shlex.join([*words, *options]), db)
 
 
 def register(app: typer.Typer) -> None:

@@ -6,6 +6,7 @@ Everything that opens a database goes through :func:`open_engine` (checks the sc
 
 from __future__ import annotations
 
+import errno
 import os
 import re
 from collections.abc import Iterator
@@ -41,7 +42,7 @@ WRITE = "evopolctl_write"
 #: 1000 pages paid them every 5 such rollouts, the larger part of record()'s mean time.
 WAL_CHECKPOINT_PAGES = 16384
 #: The newest migration's revision (tests/store check it is alembic's head).
-HEAD_REVISION = "0004"
+HEAD_REVISION = "0005"
 
 MIGRATIONS = Path(__file__).with_name("migrations")
 _URL_SCHEME = re.compile(r"^[A-Za-z][A-Za-z0-9+.\-]*://")
@@ -76,7 +77,16 @@ def _url(db: str | None) -> URL:
             raise StoreInputError(f"--db {mask_password(db)}: an in-memory SQLite database keeps nothing after the command; "
                                   "give a file (a path or sqlite:///PATH)")
         return url
-    return URL.create("sqlite", database=os.path.abspath(os.path.expanduser(db)))
+    path = os.path.abspath(os.path.expanduser(db))
+    try:
+        os.stat(path)
+    except OSError as exc:
+        # A missing file is judged by the command; a name the system cannot even look up is
+        # bad input here (shortened: the message stays one readable line).
+        if exc.errno == errno.ENAMETOOLONG:
+            shown = path if len(path) <= 80 else f"{path[:60]}... ({len(path)} characters)"
+            raise StoreInputError(f"--db {shown}: {exc.strerror}") from None
+    return URL.create("sqlite", database=path)
 
 
 def mask_password(db: str) -> str:
@@ -285,7 +295,7 @@ def open_engine(db: str | None, *, create: bool) -> tuple[Engine, URL]:
     if current is None:
         if not create:
             raise StoreInputError(f"{where} holds no evopolctl store yet")
-        upgrade(db)
+        upgrade(db, create=True)
     elif current != head:
         if not _is_known(current):
             raise _newer_error(where, current)
@@ -296,8 +306,9 @@ def open_engine(db: str | None, *, create: bool) -> tuple[Engine, URL]:
     return make_engine(url, create=False), url
 
 
-def upgrade(db: str | None) -> tuple[str | None, str]:
-    """Migrate a database to this evopolctl's schema, creating it if new.
+def upgrade(db: str | None, *, create: bool = False) -> tuple[str | None, str]:
+    """Migrate a database to this evopolctl's schema; a missing SQLite file (and its folder)
+    is created only if ``create``, so a mistyped path is refused instead of becoming a store.
 
     Returns
     -------
@@ -307,21 +318,52 @@ def upgrade(db: str | None) -> tuple[str | None, str]:
     Raises
     ------
     StoreInputError
-        Not a database, or one with other tables but no evopolctl schema.
+        Not a database, or one with other tables but no evopolctl schema, or a missing SQLite
+        file without ``create``.
     SchemaVersionError
         Its schema is newer than this evopolctl's.
     """
     url = _url(db)
     head = head_revision()
-    with _connection(url, create=True, write=True, migrating=True) as connection:
+    path = sqlite_path(url)
+    if not create and path is not None and not path.exists():
+        raise StoreInputError(f"no database at {path}: nothing to upgrade (--create makes a new store there)")
+    with _connection(url, create=create, write=True, migrating=True) as connection:
         current = _current_revision(connection)
         if current is not None and not _is_known(current):
             raise _newer_error(describe(url), current)
+        if current == "0003" and _is_lease_0003(connection):
+            _apply_revision(connection, "0003")  # the groups and tags it lacks
+            connection.execute(text(f"UPDATE {VERSION_TABLE} SET version_num = '0004'"))
         if current != head:
             from alembic import command
 
             command.upgrade(alembic_config(connection), "head")
     return current, head
+
+
+def _is_lease_0003(connection: Connection) -> bool:
+    """Whether a store of revision 0003 has the lease's schema instead of groups and tags.
+
+    Nine first-parent commits of main (df247bf among them) shipped the lease migration as
+    revision 0003; the merge that brought groups and tags took 0003 for them and made the lease
+    0004. A store written then says 0003 but holds 0004's schema, and alembic would apply the
+    lease again on top of it.
+    """
+    columns = {c["name"] for c in inspect(connection).get_columns("runs")}
+    return "lease_token" in columns and "group_name" not in columns
+
+
+def _apply_revision(connection: Connection, revision: str) -> None:
+    """Apply one migration's upgrade on ``connection`` without touching the version table."""
+    from alembic.runtime.migration import MigrationContext
+    from alembic.operations import Operations
+    from alembic.script import ScriptDirectory
+
+    script = ScriptDirectory.from_config(alembic_config()).get_revision(revision)
+    context = MigrationContext.configure(connection, opts={"render_as_batch": True, "version_table": VERSION_TABLE})
+    with Operations.context(context):
+        script.module.upgrade()
 
 
 def schema_revision(db: str | None) -> str | None:

@@ -15,6 +15,7 @@ import signal
 import socket
 import sqlite3
 import threading
+import time
 import uuid
 from collections.abc import Iterator, Mapping, Sequence
 from contextlib import contextmanager
@@ -28,7 +29,7 @@ from sqlalchemy.exc import IntegrityError, OperationalError, SQLAlchemyError
 from sqlalchemy.orm import Session, sessionmaker
 
 import evopolctl
-from evopolctl.errors import RunNotFound, StoreError, StoreInputError
+from evopolctl.errors import RunNotFound, StoreError, StoreInputError, control_character
 from evopolctl.store import codec
 from evopolctl.store.database import (
     BUSY_TIMEOUT_S,
@@ -52,7 +53,8 @@ from evopolctl.store.domain import (
     RunInfo,
     RunStatus,
 )
-from evopolctl.store.errors import DuplicateRunName, LeaseLost, RolloutIndexConflict, RolloutNotFound, RunLeased
+from evopolctl.store.errors import (DuplicateRunName, LeaseLost, RolloutIndexConflict, RolloutNotFound, RunDeleted,
+                                    RunLeased)
 from evopolctl.store.models import (
     LearnerStateModel,
     ReparametrizationModel,
@@ -243,7 +245,7 @@ class RolloutStore:
             "created_at": now,
             "updated_at": now,
             "n_rollouts": 0,
-            "group_name": None if config.get("group") is None else str(config["group"]),
+            "group_name": None if config.get("group") is None else printable("group", str(config["group"]), MAX_NAME_CHARS),
         }
         with self._session(write=True) as s:
             try:
@@ -420,13 +422,16 @@ class RolloutStore:
         """
         token = uuid.uuid4().hex
         host, pid = socket.gethostname(), os.getpid()
+        dead = self._outlived_heartbeat_ahead(run_id)
         with self._session(write=True) as s:
             row = self._run_row(s, run_id)
             now = _now()
-            if _lease_live(row, now):
+            if _lease_live(row, now) and (row.lease_token, row.heartbeat_at) != dead:
                 age = (now - _utc(row.heartbeat_at)).total_seconds()
+                beat = f"heartbeat {age:.0f} s ago" if age >= 0 else \
+                    f"heartbeat {-age:.0f} s ahead of this host's clock, and still renewed"
                 raise RunLeased(f"run {run_id} ({row.name}) is being learned by pid {row.lease_pid} on host "
-                                f"{row.lease_host} (heartbeat {age:.0f} s ago): wait for it to stop, or stop it")
+                                f"{row.lease_host} ({beat}): wait for it to stop, or stop it")
             # Conditional on the lease seen, so two processes racing for it cannot both win.
             won = s.execute(
                 update(RunModel).where(RunModel.id == run_id, _same(RunModel.lease_token, row.lease_token))
@@ -435,6 +440,31 @@ class RolloutStore:
             if not won:
                 raise RunLeased(f"run {run_id} ({row.name}) was taken by another process just now")
         return Lease(run_id, token, host, pid)
+
+    def _outlived_heartbeat_ahead(self, run_id: int) -> tuple[str, datetime] | None:
+        """The lease of ``run_id`` if its heartbeat is ahead of this host's clock (the holder's
+        clock runs ahead) and stays unchanged for the TTL measured here: its holder is dead.
+
+        Such a heartbeat has no age on this clock, and would otherwise block the run for the
+        whole skew. A live holder renews it every quarter of the TTL: then None, and the lease
+        is judged as any other.
+        """
+        def seen() -> tuple[str | None, datetime | None, bool]:
+            with self._session() as s:
+                row = self._run_row(s, run_id)
+                ahead = _lease_live(row, _now()) and _utc(row.heartbeat_at) > _now()
+                return row.lease_token, row.heartbeat_at, ahead
+
+        token, beat, ahead = seen()
+        if not ahead:
+            return None
+        ttl = lease_ttl()
+        deadline = time.monotonic() + ttl
+        while time.monotonic() < deadline:
+            time.sleep(min(1.0, ttl / 8))
+            if seen()[:2] != (token, beat):
+                return None
+        return token, beat
 
     def renew_lease(self, lease: Lease) -> None:
         """The holder's heartbeat.
@@ -447,6 +477,8 @@ class RolloutStore:
         with self._session(write=True) as s:
             renewed = s.execute(update(RunModel).where(RunModel.id == lease.run_id, RunModel.lease_token == lease.token)
                                 .values(heartbeat_at=_now())).rowcount
+            if not renewed and s.get(RunModel, lease.run_id) is None:
+                raise RunDeleted(lease.run_id)
         if not renewed:
             raise LeaseLost(f"run {lease.run_id}: another process took it over; this one stops")
 
@@ -906,25 +938,38 @@ def _same(column, value):
     return column.is_(None) if value is None else column == value
 
 
+#: Most characters of a run's or a group's name (the columns' length).
+MAX_NAME_CHARS = 200
+
+
+def printable(what: str, text: str, limit: int) -> str:
+    """``text`` if it has at most ``limit`` characters and no control character (a newline or
+    an escape would rewrite the terminal of whoever lists it), else StoreInputError."""
+    if len(text) > limit:
+        raise StoreInputError(f"{what} {text[:20]!r}...: at most {limit} characters, got {len(text)}")
+    bad = control_character(text)
+    if bad is not None:
+        raise StoreInputError(f"{what} {text[:40]!r}: has the control character {bad!r}; names are printed text")
+    return text
+
+
 def _run_name(name: Any) -> str:
     if not isinstance(name, str) or not name or (name.isascii() and name.isdigit()):
         raise StoreInputError(f"run name {name!r}: give a name that is not empty or a number")
-    if len(name) > 200:
-        raise StoreInputError(f"run name {name[:20]!r}...: at most 200 characters, got {len(name)}")
-    return name
+    return printable("run name", name, MAX_NAME_CHARS)
 
 
 def _tag_key(key: Any) -> str:
     if not isinstance(key, str) or not 0 < len(key) <= 100 or "=" in key:
         raise StoreInputError(f"tag key {key!r}: must be 1 to 100 characters without '='")
-    return key
+    return printable("tag key", key, 100)
 
 
 def _tag_value(key: str, value: Any) -> str:
     value = str(value)
     if len(value) > 500:
         raise StoreInputError(f"tag {key!r}: the value may have at most 500 characters, got {len(value)}")
-    return value
+    return printable(f"tag {key!r}", value, 500)
 
 
 def _run_info(row: RunModel, tags: Mapping[str, str]) -> RunInfo:

@@ -154,3 +154,22 @@ def test_resume_under_another_controller_refuses_naming_both(run_cli, tmp_path, 
     assert code == 2
     assert "controller = 'ideal'" in err and "'coman'" in err
     assert store.get_run(1).n_rollouts == 2
+
+
+def test_db_upgrade_of_a_missing_file_is_refused_unless_create(run_cli, tmp_path):
+    path = tmp_path / "tpyo" / "evopol.db"
+    code, _, err = run_cli("db", "upgrade", "--db", str(path))
+    assert code == 2 and f"no database at {path}" in err and "--create" in err, err
+    assert not path.parent.exists()  # neither the file nor its folder
+    code, _, err = run_cli("db", "upgrade", "--db", str(path), "--create")
+    assert code == 0 and path.exists(), err
+
+
+def test_learn_and_compare_never_make_the_folder_of_a_mistyped_db(run_cli, small_function, tmp_path, monkeypatch):
+    path = tmp_path / "tpyo" / "evopol.db"
+    for command in (("learn",), ("compare", "--seeds", "1")):
+        code, _, err = run_cli(command[0], str(small_function), *command[1:], "--db", str(path))
+        assert code == 2 and f"there is no folder {path.parent}" in err, err
+    monkeypatch.setenv("EVOPOL_DB", str(path))
+    assert run_cli("learn", str(small_function))[0] == 2
+    assert not path.parent.exists()
