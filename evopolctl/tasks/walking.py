@@ -108,8 +108,9 @@ class WalkingTask:
         self.params = params
         if executor is None:
             if params.executor != "mujoco":
-                raise ConfigError(f"task.executor = {params.executor!r} needs its executor to be passed in "
-                                  "(the hardware adapter); only 'mujoco' is built here")
+                raise ConfigError(f"task.executor = {params.executor!r} needs its executor: on the command line "
+                                  "--robot tcp://HOST:PORT, from Python the hardware adapter passed in; only "
+                                  "'mujoco' is built here")
             from evopolctl.sim.executor import MujocoExecutor  # mujoco loads only when a task runs
 
             executor = MujocoExecutor(params.sim)
