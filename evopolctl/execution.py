@@ -198,21 +198,19 @@ def zmp_inside_fraction(pattern: GaitPattern, zmp: np.ndarray, n: int,
     """Fraction of the first ``n`` supported samples (single and double support) whose
     measured ZMP, shape (n, 2), is in the support polygon: of the planned footholds, or with
     ``soles`` (shape (n, 2, 3): the measured (left, right) sole points) of the feet where they are."""
-    supported = pattern.contact[:n].any(axis=1)
-    ok = np.isfinite(zmp).all(axis=1)
-    if soles is None:
-        inside = np.zeros(pattern.n, dtype=bool)
-        pts = np.full((pattern.n, 2), np.nan)
-        pts[:n] = zmp
-        ok = np.isfinite(pts).all(axis=1)
-        inside[ok] = pattern.zmp_inside(np.where(ok[:, None], pts, 0.0))[ok]
-    else:
-        from evopolctl.gait.pattern import inside_support  # scipy's, kept out of the module's import
+    from evopolctl.gait.pattern import inside_support  # scipy's, kept out of the module's import
 
+    supported = pattern.contact[:n].any(axis=1)
+    if not supported.any():
+        return 0.0
+    if soles is None:
+        left, right = (c[:n] for c in pattern.foot_centres())
+    else:
         centre = np.array([pattern.foot_center_x, 0.0])
-        inside = ok & inside_support(np.where(ok[:, None], zmp, 0.0), soles[:, 0, :2] + centre,
-                                     soles[:, 1, :2] + centre, pattern.contact[:n], pattern.foot_size)
-    return float(inside[:n][supported].mean()) if supported.any() else 0.0
+        left, right = soles[:, 0, :2] + centre, soles[:, 1, :2] + centre
+    ok = np.isfinite(zmp).all(axis=1)
+    inside = ok & inside_support(np.where(ok[:, None], zmp, 0.0), left, right, pattern.contact[:n], pattern.foot_size)
+    return float(inside[supported].mean())
 
 
 def spring_energy(deflection: np.ndarray, stiffness: float, mask: np.ndarray) -> float:

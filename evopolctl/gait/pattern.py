@@ -100,19 +100,20 @@ class GaitPattern:
     def n(self) -> int:
         return int(self.t.shape[0])
 
-    def _foot_centres(self) -> tuple[np.ndarray, np.ndarray]:
+    def foot_centres(self) -> tuple[np.ndarray, np.ndarray]:
+        """The planned (left, right) sole centres, shape (n, 2) each, m."""
         off = np.array([self.foot_center_x, 0.0])
         return self.foot_left[:, :2] + off, self.foot_right[:, :2] + off
 
     def zmp_inside(self, points: np.ndarray, tol: float = 1e-9) -> np.ndarray:
         """Whether each sample's point lies in that sample's planned support polygon
         (:func:`inside_support` of the planned footholds; ``points`` and ``tol`` as there)."""
-        return inside_support(points, *self._foot_centres(), self.contact, self.foot_size, tol)
+        return inside_support(points, *self.foot_centres(), self.contact, self.foot_size, tol)
 
     def support_polygon(self, i: int) -> np.ndarray:
         """Vertices of sample ``i``'s support polygon, counter-clockwise, shape (k, 2), m."""
         corners = np.array([[-1, -1], [1, -1], [1, 1], [-1, 1]]) * self.foot_size / 2
-        centres = [c[i] for c, on in zip(self._foot_centres(), self.contact[i]) if on]
+        centres = [c[i] for c, on in zip(self.foot_centres(), self.contact[i]) if on]
         pts = np.concatenate([c + corners for c in centres])
         return pts if len(centres) == 1 else pts[ConvexHull(pts).vertices]
 

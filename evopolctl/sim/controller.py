@@ -64,6 +64,11 @@ RATE_FILTER_HZ = 20.0
 MIN_PENDULUM_HEIGHT = 0.05
 
 
+def steps_per_period(params: SimParams, timestep: float) -> int:
+    """Simulation steps of ``timestep`` s per controller period (``params.controller_rate``)."""
+    return max(1, round(1.0 / (params.controller_rate * timestep)))
+
+
 def nominal_model(cm: ComanModel, model_error: float) -> ComanModel:
     """The controller's model of the robot: ``cm`` with every body's mass and rotational inertia
     scaled by ``1 + model_error``.
@@ -135,7 +140,7 @@ def coman_references(cm: ComanModel, waist: np.ndarray, links: np.ndarray, conta
     nominal = nominal_model(cm, params.controller_model_error)
     dt = cm.timestep
     n = links.shape[0]
-    tick = max(1, round(1.0 / (params.controller_rate * dt)))
+    tick = steps_per_period(params, dt)
     rows = np.arange(0, n, tick)
     ff = InverseDynamics(nominal, waist[rows], links[rows], contact[rows], zmp[rows], tick * dt)
     ref = ff.reference(0, rows.size)

@@ -29,7 +29,8 @@ from evopolctl.coman import DRIVE, Side, coulomb_friction
 from evopolctl.errors import BadInput
 from evopolctl.execution import Outcome, measure, tilt
 from evopolctl.sim import motor
-from evopolctl.sim.controller import ComanReferences, LoadFriction, Stabilizer, coman_references, step_loop
+from evopolctl.sim.controller import (ComanReferences, LoadFriction, Stabilizer, coman_references, step_loop,
+                                      steps_per_period)
 from evopolctl.sim.feedforward import DriveReference, InverseDynamics
 from evopolctl.sim.model import STATE_SPEC, ComanModel, load_model
 from evopolctl.sim.params import Controller, SimParams, steps_per_sample
@@ -171,7 +172,7 @@ def _stepped(cm: ComanModel, data: mujoco.MjData, state0: np.ndarray, ctrl: Cont
         updates.append(Stabilizer(cm, refs, params, data).update)
         ctrl = lambda start, stop: refs.ctrl[start:stop]  # noqa: E731
     else:
-        tick = max(1, round(1.0 / (params.controller_rate * m.opt.timestep)))
+        tick = steps_per_period(params, m.opt.timestep)
     if params.joint_friction_load:
         updates.append(LoadFriction(cm, params.joint_friction_load, data).update)
     yield from step_loop(m, data, ctrl, tick, updates, bounds)
