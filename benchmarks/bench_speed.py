@@ -8,7 +8,7 @@
    constant nominal height: feed-forward, physics, measurement) against one
    ``mujoco.rollout.rollout`` call of the same model, initial state and controls; interleaved,
    ``R`` times each; ``rollout_coman``, the same under ``controller = "coman"`` (the closed
-   loop stepped from Python, its stabilizer at 200 Hz) against the same bare rollout.
+   loop in MuJoCo's control callback, compiled; its stabilizer at 200 Hz) against the same bare rollout.
 2. ``learn``: ``evopolctl.loop.learn`` of runs/walking-sim.toml, its first ``N`` rollouts
    (all 180 with ``--rollouts 180``) into a fresh SQLite store, against ``N`` bare rollouts
    (``mujoco.rollout`` of the nominal controls); the loop's time is split into planning,

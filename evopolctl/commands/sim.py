@@ -16,7 +16,7 @@ FileArg = Annotated[Path, typer.Argument(help="TOML file with a [gait] table and
 #: Metrics `sim run --json` prints, in this order.
 RUN_KEYS = (
     "fell", "reason", "energy_per_cycle", "energy_variant", "energy_by_joint", "energy_variants",
-    "max_deflection_deg", "spring_energy_per_cycle", "com_offset_mm", "zmp_inside_fraction", "distance_walked", "distance_planned",
+    "max_deflection_deg", "spring_energy_per_cycle", "com_offset_mm", "zmp_inside_fraction", "zmp_inside_fraction_measured_feet", "distance_walked", "distance_planned",
     "max_tilt_deg", "realtime_factor", "wall_time_s",
 )
 

@@ -26,17 +26,23 @@ robot measures, as a real COMAN's would (docs/coman-model.md, "The controllers")
   This is the DCM feedback of Kajita et al. (2010) and Englsberger et al. (2015) realised as a
   virtual model (Pratt et al., 2001) on the joint torques instead of a moved waist reference.
 
-MuJoCo is stepped one step at a time (:func:`step_loop`); the loop's own work runs once a
-controller period, so its cost is the step's plus a few microseconds (benchmarks/bench_speed.py).
-:class:`LoadFriction`, the drives' load-dependent friction, runs in the same loop under either
-controller.
+``mujoco.rollout`` steps the physics; the feedback runs as MuJoCo's control callback
+(:class:`ClosedLoop`), in C where the extension is built (``_closed_loop.c``, this module's
+:meth:`Stabilizer.period` line for line), so the loop costs a rollout's own time plus the
+controller's arithmetic (benchmarks/bench_speed.py). :class:`LoadFriction`, the drives'
+load-dependent friction, runs in the same callback under either controller.
 """
 
 from __future__ import annotations
 
 import copy
+import ctypes
+import functools
 import math
-from collections.abc import Callable, Iterator
+import os
+import threading
+from collections.abc import Iterator
+from contextlib import contextmanager
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
@@ -166,8 +172,8 @@ def coman_references(cm: ComanModel, waist: np.ndarray, links: np.ndarray, conta
 
 
 class Stabilizer:
-    """The ``coman`` controller's feedback of one rollout (its :meth:`update` runs once a
-    controller period in :func:`step_loop`).
+    """The ``coman`` controller's feedback of one rollout: :meth:`period` runs once a controller
+    period (in :class:`ClosedLoop`, which also holds the compiled twin of this code).
 
     Parameters
     ----------
@@ -207,7 +213,7 @@ class Stabilizer:
         self._soles = [data.site_xpos[site] for site in self._sites]
         self._com_row = data.subtree_com[1]
 
-    def update(self, j: int, c: np.ndarray) -> None:
+    def period(self, j: int, c: np.ndarray) -> None:
         """Write the corrections of controller period ``j`` into ``c``, shape (nu,), from the sensors."""
         # Scalars in plain floats: at 200 Hz numpy's per-call cost on 3-vectors would be most of the loop's.
         p, refs, n_gear = self.p, self.refs, DRIVE.gear_ratio
@@ -255,7 +261,7 @@ class Stabilizer:
 
 class LoadFriction:
     """Coulomb friction that grows with the torque each drive transmits: the motor-side hinges'
-    ``frictionloss`` set to ``F0 + mu |tau|`` once a controller period (:func:`step_loop`),
+    ``frictionloss`` set to ``F0 + mu |tau|`` once a controller period (:class:`ClosedLoop`),
     F0 the compiled value, tau the drive's joint-side torque, mu ``joint_friction_load``.
 
     Parameters
@@ -273,46 +279,182 @@ class LoadFriction:
         self._force = data.actuator_force  # rotor side, Nm
         self._gear = cm.model.actuator_gear[cm.actuator, 0]
 
-    def update(self, j: int, c: np.ndarray) -> None:
+    def period(self, j: int, c: np.ndarray) -> None:
         """Set the friction of controller period ``j`` (``c``, the corrections, is left alone)."""
         self._loss[self._dof] = self._base + self._mu * np.abs(self._force[self._actuator] * self._gear)
 
 
-#: One periodic part of a stepped loop: ``update(j, correction)`` at controller period j.
-Update = Callable[[int, np.ndarray], None]
+
+#: One periodic part of a closed loop: ``period(j, correction)`` at controller period j.
+Part = Stabilizer | LoadFriction
+#: mjcb_control is one pointer for the whole process: one closed loop steps at a time.
+_CALLBACK = threading.Lock()
 
 
-def step_loop(m: mujoco.MjModel, d: mujoco.MjData, controls: Callable[[int, int], np.ndarray], tick: int,
-              updates: list[Update], bounds: list[tuple[int, int]]) -> Iterator[tuple[np.ndarray, np.ndarray, np.ndarray]]:
-    """Step MuJoCo from Python one step at a time, chunk by chunk, running ``updates`` once every
-    ``tick`` steps (each adds its corrections to the inputs until the next period).
+class ClosedLoop:
+    """The per-step work of a closed-loop rollout, run as MuJoCo's control callback
+    (``mjcb_control``, once a step between the velocity and the actuation stages) while
+    ``mujoco.rollout`` steps the physics: once every ``tick`` steps each part recomputes its
+    corrections from the sensors (:meth:`Stabilizer.period`, :meth:`LoadFriction.period`), and
+    every step the corrections are added to the inputs the rollout set.
+
+    The parts run in C (``evopolctl/sim/_closed_loop.c``, the same code line for line, without
+    Python or its lock) where the extension was built, and in Python otherwise or with
+    ``compiled=False``.
 
     Parameters
     ----------
-    controls : callable
-        ``controls(start, stop)``: the open-loop inputs of those steps, shape (stop - start, nu).
-    bounds : list of (start, stop)
-        The chunks.
-
-    Yields
-    ------
-    t, qpos, sensordata : ndarray, shapes (c,), (c, nq), (c, nsensordata)
-        Of each step of a chunk, at its start (as ``mujoco.rollout`` records them).
+    cm : ComanModel
+        The plant the rollout steps (its own copy where a part changes the model).
+    data : mujoco.MjData
+        The rollout's data (the parts hold views into it).
+    tick : int
+        Simulation steps per controller period.
+    stabilizer : Stabilizer or None
+    friction : LoadFriction or None
+    compiled : bool or None
+        None: C where the extension is there.
     """
-    correction = np.zeros(m.nu)
-    d_qpos, d_ctrl, d_sensors = d.qpos, d.ctrl, d.sensordata  # views, taken once
-    for start, stop in bounds:
-        ctrl = controls(start, stop)
-        t_out = np.empty(stop - start)
-        qpos_out, sensors_out = np.empty((stop - start, m.nq)), np.empty((stop - start, m.nsensordata))
-        for k in range(start, stop):
-            if k % tick == 0:
-                correction[:] = 0.0
-                for update in updates:
-                    update(k // tick, correction)
-            np.add(ctrl[k - start], correction, out=d_ctrl)
-            t_out[k - start] = d.time
-            qpos_out[k - start] = d_qpos
-            mujoco.mj_step(m, d)
-            sensors_out[k - start] = d_sensors
-        yield t_out, qpos_out, sensors_out
+
+    def __init__(self, cm: ComanModel, data: mujoco.MjData, tick: int, stabilizer: Stabilizer | None,
+                 friction: LoadFriction | None, compiled: bool | None = None):
+        self.model, self.tick = cm.model, tick
+        self.parts: list[Part] = [p for p in (stabilizer, friction) if p is not None]
+        self._correction = np.zeros(cm.model.nu)
+        self._ctrl = data.ctrl
+        self._step = 0
+        native = _native() if compiled is not False else None
+        if compiled and native is None:
+            raise RuntimeError("the compiled closed loop is not built (pip install -e . builds it)")
+        self._context = None if native is None else _context(native, cm, data, tick, stabilizer, friction,
+                                                             self._correction)
+        self._callback = self._python if self._context is None else native.control
+
+    @property
+    def compiled(self) -> bool:
+        return self._context is not None
+
+    @property
+    def step(self) -> int:
+        """Simulation steps run so far."""
+        return self._step if self._context is None else self._context.c.step
+
+    def _python(self, m: mujoco.MjModel, d: mujoco.MjData) -> None:
+        if m is not self.model:
+            return
+        if self._step % self.tick == 0:
+            self._correction[:] = 0.0
+            for part in self.parts:
+                part.period(self._step // self.tick, self._correction)
+        np.add(self._ctrl, self._correction, out=self._ctrl)
+        self._step += 1
+
+    @contextmanager
+    def installed(self) -> Iterator[None]:
+        """The callback in place for the ``with`` block (never across a ``yield``: other rollouts wait)."""
+        with _CALLBACK:
+            if self._context is not None:
+                _native().set(ctypes.byref(self._context.c))
+            mujoco.set_mjcb_control(self._callback)
+            try:
+                yield
+            finally:
+                mujoco.set_mjcb_control(None)
+                if self._context is not None:
+                    _native().set(None)
+
+
+class _Fields(ctypes.Structure):
+    """``Context`` of _closed_loop.c, field for field (every pointer a ``c_void_p``)."""
+
+    _fields_ = [(name, kind) for names, kind in (
+        ("model mj_jac", ctypes.c_void_p), ("step", ctypes.c_long), ("tick nu nv", ctypes.c_int),
+        ("ctrl qpos qvel com sole_left sole_right actuator_force shares plan_rel plan_rate omega", ctypes.c_void_p),
+        ("left_body right_body", ctypes.c_int),
+        ("period dcm_gain com_damping attitude_gain attitude_damping rate_alpha gear", ctypes.c_double),
+        ("n_motor", ctypes.c_int), ("motor_dof ctrl_ff coulomb band", ctypes.c_void_p), ("n_sea", ctypes.c_int),
+        ("spring_qpos sea_ctrl_pos", ctypes.c_void_p), ("deflection_alpha deflection_gain mu", ctypes.c_double),
+        ("frictionloss friction_base actuator_gear friction_dof friction_actuator", ctypes.c_void_p),
+        ("n_friction", ctypes.c_int), ("correction deflection jac tau", ctypes.c_void_p),
+        ("rate previous", ctypes.c_double * 2), ("has_previous", ctypes.c_int),
+    ) for name in names.split()]
+
+
+@dataclass
+class _Context:
+    """The C context of one closed loop and the arrays it points into (kept alive with it)."""
+
+    c: _Fields
+    arrays: list[np.ndarray]
+
+
+class _Native:
+    """The compiled closed loop (the ``_closed_loop`` extension) reached through ctypes."""
+
+    def __init__(self, path: str):
+        lib = ctypes.CDLL(path)
+        self.set = lib.closed_loop_set
+        self.set.argtypes, self.set.restype = [ctypes.c_void_p], None
+        self.control = ctypes.CFUNCTYPE(None, ctypes.c_void_p, ctypes.c_void_p)(("closed_loop_control", lib))
+        mujoco_lib = ctypes.CDLL(_mujoco_library())  # the library the bindings loaded: one set of globals
+        self.mj_jac = ctypes.cast(mujoco_lib.mj_jac, ctypes.c_void_p).value
+
+
+def _mujoco_library() -> str:
+    folder = os.path.dirname(mujoco.__file__)
+    names = [n for n in os.listdir(folder) if n.startswith(("libmujoco.so", "libmujoco.")) or n == "mujoco.dll"]
+    if not names:
+        raise OSError(f"no MuJoCo library in {folder}")
+    return os.path.join(folder, sorted(names)[0])
+
+
+@functools.cache
+def _native() -> _Native | None:
+    """The compiled closed loop, or None where the extension was not built (a machine without a
+    C compiler when evopolctl was installed): the Python twin runs then."""
+    try:
+        from evopolctl.sim import _closed_loop
+        return _Native(_closed_loop.__file__)
+    except (ImportError, OSError, AttributeError):
+        return None
+
+
+def _context(native: _Native, cm: ComanModel, data: mujoco.MjData, tick: int, stabilizer: Stabilizer | None,
+             friction: LoadFriction | None, correction: np.ndarray) -> _Context:
+    """The C context of a :class:`ClosedLoop`: pointers into ``data``, ``cm.model`` and the
+    parts' state (shared, so both sides see every write), and into copies of their references."""
+    m, arrays = cm.model, []
+
+    def view(a: np.ndarray) -> int:
+        if a.dtype != np.float64 or not a.flags.c_contiguous:
+            raise TypeError("the closed loop shares this array with C: it must be contiguous float64")
+        return a.ctypes.data
+
+    def owned(a: np.ndarray, dtype=np.float64) -> int:
+        arrays.append(np.ascontiguousarray(a, dtype=dtype))
+        return arrays[-1].ctypes.data
+
+    f = _Fields(model=m._address, mj_jac=native.mj_jac, step=0, tick=tick, nu=m.nu, nv=m.nv,
+                ctrl=view(data.ctrl), qpos=view(data.qpos), qvel=view(data.qvel),
+                actuator_force=view(data.actuator_force), correction=view(correction))
+    if stabilizer is not None:
+        s, refs, p = stabilizer, stabilizer.refs, stabilizer.p
+        f.com, f.sole_left, f.sole_right = view(s._com_row), view(s._soles[0]), view(s._soles[1])
+        f.shares, f.plan_rel = owned(refs.shares), owned(refs.com_rel[:, :2])
+        f.plan_rate, f.omega = owned(refs.com_rel_rate[:, :2]), owned(refs.omega)
+        f.left_body, f.right_body = s._feet
+        f.period, f.dcm_gain, f.com_damping = s._period, p.dcm_gain, p.com_damping
+        f.attitude_gain, f.attitude_damping = p.attitude_gain, p.attitude_damping
+        f.rate_alpha, f.gear = s._rate_alpha, DRIVE.gear_ratio
+        f.n_motor, f.motor_dof, f.ctrl_ff = len(s._motor_dof), owned(s._motor_dof, np.intc), owned(s._ctrl_ff, np.intc)
+        if p.friction_compensation:
+            f.coulomb, f.band = owned(s._coulomb), owned(s._friction_band)
+        f.n_sea = len(s._spring_qpos)
+        f.spring_qpos, f.sea_ctrl_pos = owned(s._spring_qpos, np.intc), owned(s._sea_ctrl_pos, np.intc)
+        f.deflection_alpha, f.deflection_gain = s._alpha or 0.0, p.spring_compensation_gain
+        f.deflection, f.jac, f.tau = view(s._deflection), owned(np.zeros((6, m.nv))), owned(np.zeros(m.nv))
+    if friction is not None:
+        f.mu, f.frictionloss, f.friction_base = friction._mu, view(friction._loss), owned(friction._base)
+        f.actuator_gear, f.n_friction = owned(friction._gear), len(friction._dof)
+        f.friction_dof, f.friction_actuator = owned(friction._dof, np.intc), owned(friction._actuator, np.intc)
+    return _Context(f, arrays)

@@ -29,7 +29,7 @@ from evopolctl.coman import DRIVE, Side, coulomb_friction
 from evopolctl.errors import BadInput
 from evopolctl.execution import Outcome, measure, tilt
 from evopolctl.sim import motor
-from evopolctl.sim.controller import (ComanReferences, LoadFriction, Stabilizer, coman_references, step_loop,
+from evopolctl.sim.controller import (ClosedLoop, ComanReferences, LoadFriction, Stabilizer, coman_references,
                                       steps_per_period)
 from evopolctl.sim.feedforward import DriveReference, InverseDynamics
 from evopolctl.sim.model import STATE_SPEC, ComanModel, load_model
@@ -141,14 +141,27 @@ Controls = Callable[[int, int], np.ndarray]
 _Chunk = tuple[np.ndarray, np.ndarray, np.ndarray]
 
 
-def _open_loop(cm: ComanModel, data: mujoco.MjData, state0: np.ndarray, controls: Controls,
-               bounds: list[tuple[int, int]]) -> Iterator[_Chunk]:
-    """``mujoco.rollout`` of each chunk, the next chunk's inputs computed meanwhile."""
-    m, state = cm.model, state0
-    with ThreadPoolExecutor(max_workers=1) as physics:
+def _rollout_chunks(cm: ComanModel, data: mujoco.MjData, state0: np.ndarray, controls: Controls,
+                    bounds: list[tuple[int, int]], loop: ClosedLoop | None) -> Iterator[_Chunk]:
+    """``mujoco.rollout`` of each chunk, the next chunk's inputs computed meanwhile; with
+    ``loop``, the controller's per-step work runs in MuJoCo's control callback."""
+    m = cm.model
+
+    def physics(state: np.ndarray, ctrl: np.ndarray, stop: int) -> tuple[np.ndarray, np.ndarray]:
+        if loop is None:
+            return rollout.rollout(m, data, state[None], ctrl[None])
+        with loop.installed():
+            out = rollout.rollout(m, data, state[None], ctrl[None])
+        # once per step (implicitfast: one forward pass), unless a divergence cut the rollout short
+        if loop.step != stop and not data.warning[mujoco.mjtWarning.mjWARN_BADQACC].number:
+            raise RuntimeError(f"closed loop out of step: {loop.step} control calls for {stop} steps")
+        return out
+
+    state = state0
+    with ThreadPoolExecutor(max_workers=1) as pool:
         next_ctrl = controls(*bounds[0])
-        for j in range(len(bounds)):
-            running = physics.submit(rollout.rollout, m, data, state[None], next_ctrl[None])
+        for j, (_, stop) in enumerate(bounds):
+            running = pool.submit(physics, state, next_ctrl, stop)
             if j + 1 < len(bounds):
                 next_ctrl = controls(*bounds[j + 1])
             states, sensors = running.result()
@@ -159,23 +172,16 @@ def _open_loop(cm: ComanModel, data: mujoco.MjData, state0: np.ndarray, controls
             state = states[-1]
 
 
-def _stepped(cm: ComanModel, data: mujoco.MjData, state0: np.ndarray, ctrl: Controls | ComanReferences,
-             params: SimParams, bounds: list[tuple[int, int]]) -> Iterator[_Chunk]:
-    """Stepped from Python (:func:`~evopolctl.sim.controller.step_loop`): the ``coman``
-    controller's loop, and the drives' load-dependent friction under either controller."""
-    m = cm.model
-    mujoco.mj_setState(m, data, state0, STATE_SPEC)
-    mujoco.mj_forward(m, data)  # the sensors and kinematics the first controller period reads
-    updates: list = []
-    if isinstance(ctrl, ComanReferences):
-        tick, refs = ctrl.tick, ctrl
-        updates.append(Stabilizer(cm, refs, params, data).update)
-        ctrl = lambda start, stop: refs.ctrl[start:stop]  # noqa: E731
-    else:
-        tick = steps_per_period(params, m.opt.timestep)
-    if params.joint_friction_load:
-        updates.append(LoadFriction(cm, params.joint_friction_load, data).update)
-    yield from step_loop(m, data, ctrl, tick, updates, bounds)
+def closed_loop(cm: ComanModel, data: mujoco.MjData, ctrl: Controls | ComanReferences,
+                params: SimParams) -> ClosedLoop | None:
+    """The per-step work of a rollout, if it has any: the ``coman`` controller's feedback, and
+    the drives' load-dependent friction under either controller."""
+    coman = isinstance(ctrl, ComanReferences)
+    if not (coman or params.joint_friction_load):
+        return None
+    return ClosedLoop(cm, data, ctrl.tick if coman else steps_per_period(params, cm.timestep),
+                      Stabilizer(cm, ctrl, params, data) if coman else None,
+                      LoadFriction(cm, params.joint_friction_load, data) if params.joint_friction_load else None)
 
 
 def _diverged(t: np.ndarray) -> tuple[int, str]:
@@ -202,9 +208,9 @@ def simulate_chunks(
         The inputs of every step, or a function that computes those of a range of steps (called
         for the next chunk while the current one is simulated, as ``mujoco.rollout`` releases
         the GIL, and never for chunks after a fall), both open loop; or the ``coman``
-        controller's references, run closed loop. The closed loop, and any rollout with
-        ``joint_friction_load``, is stepped from Python (``_stepped``); the rest is
-        ``mujoco.rollout``.
+        controller's references, run closed loop. ``mujoco.rollout`` steps every chunk; the
+        closed loop's feedback, and ``joint_friction_load``, run in its control callback
+        (:func:`closed_loop`).
     waist_plan_z : ndarray, shape (n,)
         Planned waist height, m (n is the number of steps).
 
@@ -226,11 +232,11 @@ def simulate_chunks(
         cm = dataclasses.replace(cm, model=copy.copy(m))
         m = cm.model
     data = mujoco.MjData(m)
-    controls = ctrl if callable(ctrl) or isinstance(ctrl, ComanReferences) else lambda start, stop: ctrl[start:stop]
-    if isinstance(ctrl, ComanReferences) or params.joint_friction_load:
-        chunks = _stepped(cm, data, state0, controls, params, bounds)
+    if isinstance(ctrl, ComanReferences):
+        controls = lambda start, stop: ctrl.ctrl[start:stop]  # noqa: E731
     else:
-        chunks = _open_loop(cm, data, state0, controls, bounds)
+        controls = ctrl if callable(ctrl) else lambda start, stop: ctrl[start:stop]
+    chunks = _rollout_chunks(cm, data, state0, controls, bounds, closed_loop(cm, data, ctrl, params))
     bad_qacc = data.warning[mujoco.mjtWarning.mjWARN_BADQACC]
     for (start, stop), (t, qpos, sensors) in zip(bounds, chunks):
         fall = _diverged(t) if bad_qacc.number else fall_check(qpos, t, waist_plan_z[start:stop], params)
