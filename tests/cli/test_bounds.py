@@ -19,6 +19,7 @@ def test_workers_beyond_a_batch_are_not_started_and_a_warning_says_so(run_cli, s
     assert "evopolctl resume 1 --db" in err and "--workers" not in err.split("continue with:")[-1]
 
 
+@pytest.mark.slow
 def test_workers_beyond_a_comparisons_runs_are_not_started(run_cli, small_function, db):
     code, _, err = run_cli("compare", str(small_function), "--seeds", "1", "--workers", "5", "--db", db)
     assert code == 0 and "--workers 5: at most 2 runs run at a time (the comparison has 2); using 2 workers" in err, err

@@ -77,6 +77,7 @@ def test_report_writes_figures_summary_and_index(run_cli, small_function, db, tm
         assert (out / name).stat().st_size > 0 and name in index
 
 
+@pytest.mark.slow
 def test_compare_json_has_both_variants_and_the_report_draws_them(run_cli, small_function, db, tmp_path):
     code, out, err = run_cli("compare", str(small_function), "--seeds", "3", "--seed-base", "10", "--db", db, "--json")
     assert code == 0, err

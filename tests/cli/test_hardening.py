@@ -208,6 +208,7 @@ def test_strict_top_level_and_nested_values_and_missing_tables(run_cli, tmp_path
     assert_refused(run_cli, db, write(tmp_path, text), needle)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("spec, needle", [
     ("drop@rollout=1,at=inf", "at: must be a finite number of seconds"),
     ("delay@rollout=1,at=1.0,for=inf", "for: must be a finite number of seconds"),
@@ -288,6 +289,7 @@ def _read_only(folder) -> list[str]:
             f'mount --bind "{folder}" "{folder}" && mount -o remount,ro,bind "{folder}" && exec "$0" "$@"']
 
 
+@pytest.mark.slow
 def test_a_store_on_a_read_only_file_system_can_be_listed(small_function, tmp_path):
     folder = tmp_path / "ro"
     folder.mkdir()  # learn makes no folder for a --db path

@@ -6,6 +6,8 @@ import socket
 import subprocess
 import sys
 
+import pytest
+
 from tests.cli.conftest import RUNS, cli
 
 
@@ -21,6 +23,7 @@ def runs_in(db: str) -> list:
     return json.loads(cli("runs", "list", "--db", db, "--json").stdout)
 
 
+@pytest.mark.slow
 def test_compare_with_cma_but_without_the_cma_extra_creates_no_run(small_function, db):
     proc = cli_without("cma", "compare", str(small_function), "--seeds", "2", "--variants", "fixed,evolving,cma",
                        "--db", db)
@@ -29,17 +32,20 @@ def test_compare_with_cma_but_without_the_cma_extra_creates_no_run(small_functio
     assert runs_in(db) == []
 
 
+@pytest.mark.slow
 def test_learn_on_ray_without_ray_creates_no_run(small_function, db):
     proc = cli_without("ray", "learn", str(small_function), "--backend", "ray", "--workers", "2", "--db", db)
     assert proc.returncode == 2, proc.stderr
     assert "pip install 'evopolctl[ray]'" in proc.stderr and runs_in(db) == []
 
 
+@pytest.mark.slow
 def test_compare_on_ray_without_ray_creates_no_run(small_function, db):
     proc = cli_without("ray", "compare", str(small_function), "--seeds", "1", "--backend", "ray", "--db", db)
     assert proc.returncode == 2 and "pip install 'evopolctl[ray]'" in proc.stderr and runs_in(db) == []
 
 
+@pytest.mark.slow
 def test_learn_with_an_unreachable_robot_creates_no_run(db):
     with socket.socket() as s:  # a port nobody listens on: bound, never listening
         s.bind(("127.0.0.1", 0))

@@ -108,6 +108,7 @@ def test_every_image_of_the_report_loads_in_a_headless_browser(walking_report, t
     assert len(loaded) >= 10 and all(loaded.values()), loaded
 
 
+@pytest.mark.slow
 def test_the_function_report_gives_the_final_reward_against_the_fixed_baseline(run_cli, small_function, db, tmp_path):
     code, out, err = run_cli("compare", str(small_function), "--seeds", "2", "--db", db, "--json")
     assert code == 0, err
@@ -126,6 +127,7 @@ def test_each_variant_has_its_own_colour():
     assert set(VARIANTS) <= set(COLOURS) and len(set(COLOURS.values())) == len(COLOURS)
 
 
+@pytest.mark.slow
 def test_report_all_indexes_every_run_and_group_and_refreshes(run_cli, small_function, db, tmp_path):
     out = tmp_path / "all"
     run_cli("compare", str(small_function), "--seeds", "1", "--group", "g", "--db", db)

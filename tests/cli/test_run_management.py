@@ -5,6 +5,8 @@ import sqlite3
 import subprocess
 import sys
 
+import pytest
+
 from tests.cli.conftest import cli
 
 
@@ -54,6 +56,7 @@ def test_a_deleted_run_is_gone_with_everything_it_owned_and_nothing_else_changes
     assert [r["run_id"] for r in listed(run_cli, db)] == [b["run_id"]]
 
 
+@pytest.mark.slow
 def test_delete_asks_and_a_no_or_an_unknown_run_deletes_nothing(run_cli, small_function, db):
     learn(run_cli, small_function, db)
     before = table_counts(db)

@@ -78,6 +78,7 @@ def test_csv_export_writes_nested_metrics_as_json_and_booleans_as_true_false(run
     assert json.loads(nested["metric_by_joint"]) == {"knee": 1.5} and nested["metric_flag"] == "true"
 
 
+@pytest.mark.slow
 def test_version_and_shell_completion():
     import evopolctl
 
@@ -97,6 +98,7 @@ def test_version_and_shell_completion():
 
 # -- progress off a terminal ----------------------------------------------------------------
 
+@pytest.mark.slow
 def test_learn_prints_progress_lines_and_a_summary_in_the_tasks_units_when_stderr_is_a_file(db, tmp_path):
     exp = tmp_path / "walking.toml"
     exp.write_text((RUNS / "walking-short.toml").read_text().replace("n_iter = 7 ", "n_iter = 3 ", 1))
@@ -112,6 +114,7 @@ def test_learn_prints_progress_lines_and_a_summary_in_the_tasks_units_when_stder
     assert lines[-1] == f"next: evopolctl report 1 --db {db}"
 
 
+@pytest.mark.slow
 def test_progress_lines_are_spaced_by_the_interval(small_function, db):
     quiet = cli("learn", str(small_function), "--db", db, env={"EVOPOL_PROGRESS_EVERY": "3600"})
     assert not [line for line in quiet.stderr.splitlines() if line.startswith("run 1: ")]
@@ -153,6 +156,7 @@ def test_every_commands_help_shows_its_texts_with_their_brackets():
     assert "whose [sim] table" in runner.invoke(app, ["robot", "emulate", "--help"]).output
 
 
+@pytest.mark.slow
 def test_messages_keep_square_brackets_install_hints_run_names_and_reasons(small_function, db):
     learned = cli("learn", str(small_function), "--db", db, "--name", "[bold]mine[/bold]")
     assert "run 1 ([bold]mine[/bold])" in learned.stderr

@@ -43,6 +43,7 @@ def test_robot_and_sim_outcomes_of_one_pattern_carry_the_same_trace_names_and_me
         assert out.traces[name].shape == want.shape, name
 
 
+@pytest.mark.slow
 def test_a_sequence_of_policies_gives_the_same_rollouts_as_the_simulation(bridge):
     """As a learning run would: several candidates, one emulator, one session per rollout."""
     gait = GaitParams(**SHORT_GAIT)
@@ -84,6 +85,7 @@ def test_the_whole_table1_gait_streams_all_frames_and_matches_the_simulation(bri
     assert_same_outcome(out, MujocoExecutor().run(pattern))
 
 
+@pytest.mark.slow
 def test_the_walking_task_gets_the_same_rewards_and_energies_through_the_emulator(bridge):
     """The walking task of runs/walking-sim.toml (short waits, one cycle) on either executor."""
     params = load_experiment(RUNS / "walking-sim.toml").task

@@ -33,6 +33,7 @@ CASES = [
 ]
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("spec, code, words, timing", CASES, ids=[c[0].split("@")[0] for c in CASES])
 def test_each_fault_aborts_with_its_reason_and_the_next_rollout_runs(bridge, short_pattern, short_direct,
                                                                      spec, code, words, timing):
@@ -75,6 +76,7 @@ def test_a_delay_shorter_than_the_telemetry_timeout_is_no_fault(bridge, short_pa
     assert server.events_of("fault_injected")
 
 
+@pytest.mark.slow
 def test_faults_fire_on_the_rollout_they_name_counting_every_rollout_run(bridge, short_pattern):
     server = bridge(faults=("drop@rollout=2,at=3.0",))
     ex = robot_executor(server)

@@ -156,6 +156,7 @@ def test_a_flood_of_unauthenticated_connections_neither_aborts_a_running_rollout
     assert not server.events_of("rollout_stopped")
 
 
+@pytest.mark.slow
 def test_a_client_that_reconnects_right_after_its_session_is_never_refused(bridge):
     """docs/hardware.md: the session a client just closed never makes its next one busy."""
     server = bridge()

@@ -56,6 +56,7 @@ def _events(log):
     return [json.loads(line) for line in log.read_text().splitlines()]
 
 
+@pytest.mark.slow
 def test_emulate_creates_the_secret_and_check_prints_the_capabilities(emulator, env, tmp_path):
     address, log, proc = emulator("--fast")
     secret = tmp_path / "config" / "evopolctl" / "robot-secret"
@@ -76,16 +77,19 @@ def test_emulate_creates_the_secret_and_check_prints_the_capabilities(emulator, 
     assert "refused" in proc.stderr.read()
 
 
+@pytest.mark.slow
 def test_check_without_any_secret_is_bad_input(env):
     done = _cli("robot", "check", "--robot", "tcp://127.0.0.1:9", env=env)
     assert done.returncode == 2 and SECRET_ENV in done.stderr
 
 
+@pytest.mark.slow
 def test_check_of_an_unreachable_bridge_fails(env):
     done = _cli("robot", "check", "--robot", "tcp://127.0.0.1:9", env={**env, SECRET_ENV: "x" * 20})
     assert done.returncode == 1 and "cannot connect" in done.stderr
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("args, words", [(["--fault", "drop@rollout=x"], "rollout"),
                                          (["--heartbeat-interval", "1", "--heartbeat-timeout", "0.5"], "heartbeat")])
 def test_emulate_with_bad_options_exits_2(env, args, words):

@@ -9,6 +9,7 @@ millimetre at each lift-off and touchdown), and reported in the world frame as w
 from pathlib import Path
 
 import numpy as np
+import pytest
 
 from evopolctl.config import load_experiment
 from evopolctl.execution import RolloutStatus
@@ -18,6 +19,7 @@ from evopolctl.tasks import make_task
 WALKING = Path(__file__).resolve().parents[2] / "runs" / "walking-sim.toml"
 
 
+@pytest.mark.slow
 def test_the_simulated_com_follows_the_plan_for_the_constant_gait_and_random_feasible_policies():
     experiment = load_experiment(WALKING)
     task = make_task(experiment)

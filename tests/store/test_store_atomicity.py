@@ -74,6 +74,7 @@ def test_unique_index_is_a_database_constraint(sqlite_only, store, db_path, run,
                   "duration_s, metrics, noiseless, created_at FROM rollouts")
 
 
+@pytest.mark.slow
 def test_killed_writer_leaves_every_rollout_with_its_state(db_path):
     """SIGKILL at a random instant: whatever was committed is whole, nothing else is there."""
     writer = textwrap.dedent(f"""

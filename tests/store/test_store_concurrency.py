@@ -10,6 +10,8 @@ import textwrap
 import threading
 import time
 
+import pytest
+
 from evopolctl.store import RolloutStore
 
 
@@ -85,6 +87,7 @@ print(mine)
 """
 
 
+@pytest.mark.slow
 def test_several_writers_on_one_run_lose_and_double_nothing(store, store_url, run):
     total, writers = 60, 4
     procs = [subprocess.Popen([sys.executable, "-c", WRITER, store_url, str(run.run_id), str(w), str(total)],

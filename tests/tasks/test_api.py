@@ -39,6 +39,7 @@ def rows(store, run_id):
     return [(r.index, r.reward, r.knots.tolist()) for r in store.rollouts(run_id)]
 
 
+@pytest.mark.slow
 def test_import_evopolctl_is_light_and_gives_the_api_on_first_use():
     code = ("import sys, evopolctl; heavy = [m for m in ('numpy', 'sqlalchemy', 'pydantic', 'evopolctl.api') "
             "if m in sys.modules]; print(heavy); from evopolctl import learn, resume, compare, open_store, Outcome, "
@@ -60,6 +61,7 @@ def test_a_task_object_learns_and_resumes_from_python_to_the_uninterrupted_run(t
         assert store.rollout(whole.run_id, 0).executor == source["label"]  # the default executor name
 
 
+@pytest.mark.slow
 def test_a_run_of_a_task_object_is_resumed_from_python_only(tmp_path):
     db = str(tmp_path / "s.db")
     run = evopolctl.learn(EXPERIMENT, Bump(), db=db, rollouts=3)

@@ -61,6 +61,7 @@ def test_the_reward_of_any_return_is_positive_and_finite():
     assert reward_of_return(-1e9, 60.0, 6.0, 1e-30) == 1e-30
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("task, says", [
     ({"env": "NoSuchEnv-v0"}, "task.env 'NoSuchEnv-v0': cannot make it"),
     ({"env": "CartPole-v1"}, "is not a 1-D box with finite bounds"),
