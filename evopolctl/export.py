@@ -21,6 +21,18 @@ class ExportFormat(str, Enum):
     CSV = "csv"
     PARQUET = "parquet"
 
+    @classmethod
+    def of(cls, given: "ExportFormat | None", path: Path) -> "ExportFormat":
+        """The format of ``export --format FMT --out PATH``: ``given``, else PATH's suffix
+        (``.csv``, ``.parquet``), else CSV. A suffix of the other format than ``given`` is
+        BadInput naming both: the file would not be what its name says."""
+        suffix = path.suffix.lower().lstrip(".")
+        named = next((f for f in cls if f.value == suffix), None)
+        if given is not None and named is not None and named is not given:
+            raise BadInput(f"--out {path} names a .{named.value} file but --format is {given.value}: "
+                           "give one of them, or make them agree")
+        return given or named or cls.CSV
+
 
 BASE_COLUMNS = ("run_id", "index", "iteration", "resolution", "reward", "status", "reason", "energy",
                 "executor", "duration_s", "noiseless")

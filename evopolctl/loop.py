@@ -243,12 +243,13 @@ def start_run(store: RolloutStore, experiment: Experiment, *, seed: int | None =
               overrides: Mapping[str, Any] | None = None, study: str | None = None) -> RunInfo:
     """Create a run in the store, ``pending`` (nothing is executed yet); ``task``, when built
     already, is the one the run learns (the source of a task of other code is stored).
-    ``experiment`` has its ``overrides`` applied already (:func:`with_overrides`)."""
+    ``experiment`` has its ``overrides`` applied already (:func:`with_overrides`). Without
+    ``name`` the run is named after the experiment (its ``name``, else its task) and its id."""
     seed = experiment.seed if seed is None else seed
     config = run_config(experiment, source=source, group=group, variant=variant, sweep_points=sweep_points, task=task,
                         overrides=overrides, study=study)
     return store.create_run(name=name, task=experiment.task.kind, config=config,
-                            config_hash=experiment.config_hash(), seed=seed)
+                            config_hash=experiment.config_hash(), seed=seed, name_prefix=experiment.name)
 
 
 def check_resumable(run: RunInfo) -> None:

@@ -236,15 +236,16 @@ def rollouts_traces(
 
 def export_cmd(
     run: RunArg,
-    fmt: Annotated[ExportFormat, typer.Option("--format", help="Table format.")] = ExportFormat.CSV,
+    fmt: Annotated[ExportFormat | None, typer.Option("--format", help="Table format [default: by --out's suffix, .csv or .parquet; else csv].")] = None,
     out_path: Annotated[Path, typer.Option("--out", help="File to write.")] = Path("rollouts.csv"),
     db: DbOpt = None,
 ) -> None:
     """Write a run's rollouts (one row each; knots and nested metrics as JSON, booleans
     true/false) to CSV or Parquet."""
+    chosen = ExportFormat.of(fmt, out_path)
     writable(out_path)
     with RolloutStore(db, create=False) as store:
-        n = export(store.rollouts(store.get_run(run).run_id), fmt, out_path)
+        n = export(store.rollouts(store.get_run(run).run_id), chosen, out_path)
     err.print(f"wrote {n} rollouts to {out_path}")
 
 

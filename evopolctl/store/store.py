@@ -8,6 +8,7 @@ one transaction each, and SQLAlchemy's errors leave it as the project's exceptio
 from __future__ import annotations
 
 import fnmatch
+import itertools
 import math
 import operator
 import os
@@ -205,7 +206,8 @@ class RolloutStore:
     # -- runs ----------------------------------------------------------------------------
 
     def create_run(
-        self, *, name: str | None, task: str, config: dict, config_hash: str, seed: int
+        self, *, name: str | None, task: str, config: dict, config_hash: str, seed: int,
+        name_prefix: str | None = None,
     ) -> RunInfo:
         """Create a run with status ``pending`` and no rollouts.
 
@@ -213,7 +215,10 @@ class RolloutStore:
         ----------
         name
             Unique, not all digits (those are run ids); None names the run
-            ``f"{task}-{run_id}"``.
+            ``f"{name_prefix}-{run_id}"`` (the prefix defaults to ``task``), with a further
+            ``-2``, ``-3`` ... where another run has taken that name (by ``runs rename``).
+        name_prefix
+            What a default name starts with: the experiment's name, when it has one.
         config
             The experiment's configuration, stored as JSON.
 
@@ -251,13 +256,19 @@ class RolloutStore:
             try:
                 run_id = s.execute(insert(RunModel).returning(RunModel.id), row).scalar_one()
                 if name is None:
-                    name = f"{task}-{run_id}"
+                    name = self._free_name(s, f"{name_prefix or task}-{run_id}")
                     s.execute(update(RunModel).where(RunModel.id == run_id).values(name=name))
             except IntegrityError:
                 raise DuplicateRunName(
                     f"a run named {name!r} exists in {self.location}; choose another name"
                 ) from None
             return self._run_info(s, self._run_row(s, run_id))
+
+    @staticmethod
+    def _free_name(s: Session, name: str) -> str:
+        """``name``, or ``name-2``, ``name-3`` ... the first no run has."""
+        taken = set(s.scalars(select(RunModel.name).where(RunModel.name.startswith(name, autoescape=True))))
+        return next(c for c in itertools.chain([name], (f"{name}-{k}" for k in itertools.count(2))) if c not in taken)
 
     def get_run(self, ref: int | str) -> RunInfo:
         """A run by id (an int or a digit string) or by name.

@@ -38,4 +38,4 @@ def test_resume_of_a_robot_run_without_robot_names_the_option(tmp_path):
 
         start_run(store, load_experiment(RUNS / "walking-coman.toml"), source=str(RUNS / "walking-coman.toml"))
     done = cli("resume", "1", "--db", db, check=2)
-    assert "--robot tcp://HOST:PORT" in done.stderr and "run 1 (walking-1)" in done.stderr, done.stderr
+    assert "--robot tcp://HOST:PORT" in done.stderr and "run 1 (walking-coman-1)" in done.stderr, done.stderr

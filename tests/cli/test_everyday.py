@@ -1,0 +1,67 @@
+"""Everyday use (issue 22): default names from the experiment file, export formats by suffix,
+rollouts show as a table, notes, listings with the task's headline, sorting and filtering,
+progress totals."""
+
+import json
+import os
+import re
+from pathlib import Path
+
+import pytest
+
+from evopolctl.store.store import RolloutStore
+from tests.cli.conftest import RUNS, cli
+
+EXAMPLES = Path(__file__).resolve().parents[2] / "examples"
+
+
+def learn_json(run_cli, file, db, *extra):
+    code, out, err = run_cli("learn", str(file), "--db", db, "--json", *extra)
+    assert code == 0, err
+    return json.loads(out)
+
+
+# -- item 6: the experiment's name is the default run name ------------------------------------
+
+def test_the_experiment_files_name_is_the_default_run_name_with_the_run_id_as_counter(tmp_path, db):
+    reach = tmp_path / "reach.toml"
+    reach.write_text((EXAMPLES / "reach-task" / "reach.toml").read_text()
+                     .replace('entry = "reach"', 'entry = "evopolctl_reach:make_task"').replace("n_iter = 30", "n_iter = 3"))
+    env = {"PYTHONPATH": os.pathsep.join([str(EXAMPLES / "reach-task"), os.environ.get("PYTHONPATH", "")])}
+    first = json.loads(cli("learn", str(reach), "--db", db, "--json", env=env).stdout)
+    second = json.loads(cli("learn", str(reach), "--db", db, "--json", env=env).stdout)
+    assert (first["name"], second["name"]) == ("reach-1", "reach-2")
+    # a name taken by a rename is not given again: the default gets a further counter
+    cli("runs", "rename", "2", "reach-3", "--db", db)
+    third = json.loads(cli("learn", str(reach), "--db", db, "--json", env=env).stdout)
+    assert third["name"] == "reach-3-2"
+    with RolloutStore(db, create=False) as store:
+        assert sorted(r.name for r in store.list_runs()) == ["reach-1", "reach-3", "reach-3-2"]
+
+
+def test_a_file_without_a_name_still_names_runs_after_the_task(run_cli, tmp_path, db):
+    nameless = tmp_path / "nameless.toml"
+    nameless.write_text(re.sub(r'(?m)^name = .*$', "", (RUNS / "function.toml").read_text()).replace("n_iter = 100", "n_iter = 3"))
+    assert learn_json(run_cli, nameless, db)["name"] == "function-1"
+
+
+# -- item 7: export takes its format from --out's suffix --------------------------------------
+
+def test_export_without_format_writes_what_the_suffix_names_and_refuses_a_contradiction(run_cli, small_function, db, tmp_path):
+    pq = pytest.importorskip("pyarrow.parquet")
+    learn_json(run_cli, small_function, db)
+    code, _, err = run_cli("export", "1", "--out", str(tmp_path / "r.parquet"), "--db", db)
+    assert code == 0, err
+    assert (tmp_path / "r.parquet").read_bytes()[:4] == b"PAR1"
+    assert pq.read_table(tmp_path / "r.parquet").num_rows == 21
+    code, _, err = run_cli("export", "1", "--out", str(tmp_path / "r.CSV"), "--db", db)
+    assert code == 0 and (tmp_path / "r.CSV").read_text().startswith("run_id,index,")
+    # another suffix, no --format: CSV as before
+    code, _, _ = run_cli("export", "1", "--out", str(tmp_path / "r.txt"), "--db", db)
+    assert code == 0 and (tmp_path / "r.txt").read_text().startswith("run_id,index,")
+    for out, fmt in (("x.parquet", "csv"), ("x.csv", "parquet")):
+        code, _, err = run_cli("export", "1", "--out", str(tmp_path / out), "--format", fmt, "--db", db)
+        assert code == 2 and f".{out.split('.')[1]} file" in err and f"--format is {fmt}" in err, err
+        assert not (tmp_path / out).exists()
+    code, _, _ = run_cli("export", "1", "--out", str(tmp_path / "y.parquet"), "--format", "parquet", "--db", db)
+    assert code == 0 and (tmp_path / "y.parquet").read_bytes()[:4] == b"PAR1"
