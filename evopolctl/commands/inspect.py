@@ -18,6 +18,7 @@ from evopolctl.commands.common import (
 from evopolctl.config import MAX_ROLLOUTS
 from evopolctl.errors import BadInput
 from evopolctl.export import ExportFormat, TraceFormat, export, export_traces
+from evopolctl.jsondoc import dumps
 from evopolctl.store.domain import RunStatus
 from evopolctl.store.store import RolloutStore
 
@@ -29,14 +30,42 @@ RunArg = Annotated[str, typer.Argument(help="Run id or name.")]
 
 
 def _show(doc: dict, as_json: bool) -> None:
-    """One record: a JSON document, or a two-column table of its fields."""
+    """One record: a JSON document, or a two-column table of its fields, nested ones a row per
+    entry (``metrics.distance``, ``knots[1]``), never Python's repr of a dict or list."""
     if as_json:
         print_json(doc)
         return
     table = Table("field", "value", show_header=False)
     for k, v in doc.items():
-        table.add_row(k, Text("" if v is None else _tags_text(v) if k == "tags" else str(v)))
+        for field, text in _rows(k, v):
+            table.add_row(field, Text(text))
     print_table(table)
+
+
+def _rows(key: str, value) -> list[tuple[str, str]]:
+    """The table rows of one field: a mapping a row per key, a list of lists a row per list."""
+    if key == "tags":
+        return [(key, _tags_text(value))]
+    if isinstance(value, dict) and value:
+        return [row for k, v in value.items() for row in _rows(f"{key}.{k}", v)]
+    if isinstance(value, list) and value and all(isinstance(v, list) for v in value):
+        return [(f"{key}[{i}]", _text(v)) for i, v in enumerate(value)]
+    return [(key, _text(value))]
+
+
+def _text(value) -> str:
+    """A value as a person reads it: numbers to 6 digits, lists comma-separated, JSON for the rest."""
+    if value is None or value == [] or value == {}:
+        return ""
+    if isinstance(value, float):
+        return _fmt(value)
+    if isinstance(value, datetime):
+        return value.strftime("%Y-%m-%d %H:%M:%S %Z").strip()
+    if isinstance(value, list) and all(isinstance(v, (int, float, str)) for v in value):
+        return ", ".join(_text(v) for v in value)
+    if isinstance(value, (list, dict)):
+        return dumps(value)
+    return str(value)
 
 
 def _fmt(x: float | None, spec: str = ".6g") -> str:

@@ -65,3 +65,19 @@ def test_export_without_format_writes_what_the_suffix_names_and_refuses_a_contra
         assert not (tmp_path / out).exists()
     code, _, _ = run_cli("export", "1", "--out", str(tmp_path / "y.parquet"), "--format", "parquet", "--db", db)
     assert code == 0 and (tmp_path / "y.parquet").read_bytes()[:4] == b"PAR1"
+
+
+# -- item 8: rollouts show is a table, or JSON ------------------------------------------------
+
+def test_rollouts_show_prints_a_row_per_field_and_metric_never_a_python_dict(run_cli, db, tmp_path):
+    obstacles = tmp_path / "obstacles.toml"
+    obstacles.write_text(re.sub(r"n_iter = \d+", "n_iter = 3", (RUNS / "obstacles.toml").read_text()))
+    learn_json(run_cli, obstacles, db)
+    code, out, _ = run_cli("rollouts", "show", "1", "2", "--db", db)
+    assert code == 0 and "{" not in out and "[[" not in out and "'" not in out, out
+    rows = dict(line.split(None, 1) if len(line.split()) > 1 else (line.strip(), "") for line in out.splitlines())
+    _, doc, _ = run_cli("rollouts", "show", "1", "2", "--db", db, "--json")
+    doc = json.loads(doc)
+    assert float(rows["metrics.distance"]) == pytest.approx(doc["metrics"]["distance"], rel=1e-5)
+    assert [float(v) for v in rows["knots[1]"].split(",")] == pytest.approx(doc["knots"][1], rel=1e-5)
+    assert float(rows["reward"]) == pytest.approx(doc["reward"], rel=1e-5) and rows["status"] == "ok"
