@@ -161,7 +161,7 @@ def run_doc(run) -> dict:
         "run_id": run.run_id, "name": run.name, "task": run.task, "status": run.status.value,
         "n_rollouts": run.n_rollouts, "best_reward": run.best_reward, "best_rollout": run.best_rollout,
         "resolution": run.resolution, "seed": run.seed, "config_hash": run.config_hash,
-        "group": run.group, "tags": dict(run.tags), "variant": run.config.get("variant"),
+        "group": run.group, "tags": dict(run.tags), "note": run.note, "variant": run.config.get("variant"),
         "source": run.config.get("source"), "task_source": run.config.get("task"),
         "task_changes": run.config.get("task_changes", []), "code_version": run.code_version, "host": run.host,
         "created_at": run.created_at, "updated_at": run.updated_at,

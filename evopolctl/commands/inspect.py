@@ -22,7 +22,7 @@ from evopolctl.jsondoc import dumps
 from evopolctl.store.domain import RunStatus
 from evopolctl.store.store import RolloutStore
 
-runs_app = typer.Typer(help="List, inspect, rename, tag and delete runs.", no_args_is_help=True)
+runs_app = typer.Typer(help="List, inspect, rename, tag, note and delete runs.", no_args_is_help=True)
 rollouts_app = typer.Typer(help="List and inspect the rollouts of a run, and write out their traces.",
                            no_args_is_help=True)
 
@@ -189,6 +189,18 @@ def runs_tag(run: RunArg, tags: Annotated[list[str], typer.Argument(help="KEY=VA
     with RolloutStore(db, create=False) as store:
         tagged = store.tag_run(store.get_run(run).run_id, pairs)
     _tags_done(tagged, as_json)
+
+
+@runs_app.command("note")
+def runs_note(run: RunArg, text: Annotated[str, typer.Argument(help='The note (free text; "" removes it).')],
+              db: DbOpt = None, as_json: JsonOpt = False) -> None:
+    """Keep a free-text note with a run (it replaces the one it had), shown by runs show and the report."""
+    with RolloutStore(db, create=False) as store:
+        noted = store.note_run(store.get_run(run).run_id, text)
+    if as_json:
+        print_json(run_doc(noted))
+    else:
+        err.print(f"run {noted.run_id} ({noted.name}) note: {noted.note or 'none'}")
 
 
 @runs_app.command("untag")

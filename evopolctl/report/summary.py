@@ -31,7 +31,7 @@ def run_summary(run: RunInfo, rollouts: list) -> dict:
     """What every report's summary.json says of the run; ``rollouts`` are its told ones."""
     return {"run": run.run_id, "name": run.name, "task": run.task, "status": run.status.value,
             "n_rollouts": run.n_rollouts, "best_reward": run.best_reward, "best_rollout": run.best_rollout,
-            "resolution": run.resolution, "seed": run.seed, "group": run.group, "tags": dict(run.tags),
+            "resolution": run.resolution, "seed": run.seed, "group": run.group, "tags": dict(run.tags), "note": run.note,
             "variant": run.config.get("variant"), "updated_at": run.updated_at.isoformat(),
             "n_aborted": run.n_rollouts - len(rollouts), "final_reward": rollouts[-1].reward if rollouts else None}
 
@@ -103,6 +103,8 @@ def headline_rows(summary: dict) -> list[tuple[str, str]]:
     s = summary
     rows = [("run", f"{s['run']} ({s['name']}), {s['task']}, {s['status']}, {s['n_rollouts']} rollouts, "
              f"{s['resolution']} knots")]
+    if s.get("note"):
+        rows.append(("note", s["note"]))
     if s.get("best_energy") is not None:  # walking
         rows += [("best energy", f"{s['best_energy']:.3f} J per cycle, rollout {s['best_rollout']}"),
                  ("saving vs initial", f"{_pct(s['saving_vs_initial'])} (initial gait {s['initial_energy']:.3f} J per cycle)")]

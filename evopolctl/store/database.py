@@ -42,7 +42,7 @@ WRITE = "evopolctl_write"
 #: 1000 pages paid them every 5 such rollouts, the larger part of record()'s mean time.
 WAL_CHECKPOINT_PAGES = 16384
 #: The newest migration's revision (tests/store check it is alembic's head).
-HEAD_REVISION = "0005"
+HEAD_REVISION = "0006"
 
 MIGRATIONS = Path(__file__).with_name("migrations")
 _URL_SCHEME = re.compile(r"^[A-Za-z][A-Za-z0-9+.\-]*://")

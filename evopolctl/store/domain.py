@@ -50,7 +50,7 @@ class RunInfo:
     of knots of the latest rollout) are kept on the run's row and updated by every
     :meth:`~evopolctl.store.store.RolloutStore.record`, in the same transaction. Only rollouts
     with status ``ok`` compete for best. ``group`` is the comparison group (None for a run of
-    its own); ``tags`` the user's ``key: value`` labels.
+    its own); ``tags`` the user's ``key: value`` labels, ``note`` their free text (or None).
 
     ``status`` is what a reader should believe: a ``running`` run whose holder died (its
     lease stale) reads ``interrupted``. ``holder`` is ``(host, pid)`` of the live lease, or None.
@@ -74,6 +74,7 @@ class RunInfo:
     group: str | None = None
     tags: Mapping[str, str] = field(default_factory=dict)
     holder: tuple[str, int] | None = None
+    note: str | None = None
 
 
 @dataclass(frozen=True)

@@ -78,6 +78,8 @@ class RunModel(Base):
     heartbeat_at: Mapped[datetime | None] = mapped_column(DateTime(timezone=True))
     # Migration 0003: the comparison group (the config's "group"), a column so runs filter by it.
     group_name: Mapped[str | None] = mapped_column(String(200), index=True)
+    # Migration 0006: the user's free-text note on the run (runs note), NULL for none.
+    note: Mapped[str | None] = mapped_column(Text)
 
 
 class RunTagModel(Base):

@@ -374,6 +374,22 @@ class RolloutStore:
                                                 for k, v in checked.items()])
             return self._run_info(s, row)
 
+    def note_run(self, run_id: int, note: str | None) -> RunInfo:
+        """Set a run's free-text note (it replaces the one it had); None or ``""`` removes it.
+
+        Raises
+        ------
+        StoreInputError
+            More than 10000 characters, or a control character other than a newline or a tab.
+        """
+        if note:
+            printable("note", note.replace("\n", " ").replace("\t", " "), MAX_NOTE_CHARS)
+        with self._session(write=True) as s:
+            row = self._run_row(s, run_id)
+            s.execute(update(RunModel).where(RunModel.id == run_id).values(note=note or None, updated_at=_now()))
+            s.refresh(row)
+            return self._run_info(s, row)
+
     def untag_run(self, run_id: int, keys: Sequence[str]) -> RunInfo:
         """Remove the tags with these keys from a run (keys it has not are ignored)."""
         with self._session(write=True) as s:
@@ -951,6 +967,8 @@ def _same(column, value):
 
 #: Most characters of a run's or a group's name (the columns' length).
 MAX_NAME_CHARS = 200
+#: Characters of a run's note (runs note) at most.
+MAX_NOTE_CHARS = 10_000
 
 
 def printable(what: str, text: str, limit: int) -> str:
@@ -994,7 +1012,7 @@ def _run_info(row: RunModel, tags: Mapping[str, str]) -> RunInfo:
         code_version=row.code_version, host=row.host, created_at=_utc(row.created_at),
         updated_at=_utc(row.updated_at), n_rollouts=row.n_rollouts,
         best_reward=row.best_reward, best_rollout=row.best_rollout, resolution=row.resolution,
-        group=row.group_name, tags=dict(tags),
+        group=row.group_name, tags=dict(tags), note=row.note,
     )
 
 

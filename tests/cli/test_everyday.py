@@ -81,3 +81,27 @@ def test_rollouts_show_prints_a_row_per_field_and_metric_never_a_python_dict(run
     assert float(rows["metrics.distance"]) == pytest.approx(doc["metrics"]["distance"], rel=1e-5)
     assert [float(v) for v in rows["knots[1]"].split(",")] == pytest.approx(doc["knots"][1], rel=1e-5)
     assert float(rows["reward"]) == pytest.approx(doc["reward"], rel=1e-5) and rows["status"] == "ok"
+
+
+# -- item 5: a free-text note on a run ---------------------------------------------------------
+
+def test_runs_note_keeps_a_note_shown_by_runs_show_and_the_report_and_removes_it(run_cli, small_function, db, tmp_path):
+    learn_json(run_cli, small_function, db)
+    code, _, err = run_cli("runs", "note", "1", "first day, new springs", "--db", db)
+    assert code == 0 and "run 1 (function-1) note: first day, new springs" in err
+    _, out, _ = run_cli("runs", "show", "1", "--db", db)
+    assert any(line.split(None, 1) == ["note", "first day, new springs"] for line in out.splitlines()), out
+    assert json.loads(run_cli("runs", "show", "function-1", "--db", db, "--json")[1])["note"] == "first day, new springs"
+    assert json.loads(run_cli("runs", "list", "--db", db, "--json")[1])[0]["note"] == "first day, new springs"
+    code, _, err = run_cli("report", "1", "--out", str(tmp_path / "r"), "--db", db)
+    assert code == 0, err
+    assert json.loads((tmp_path / "r" / "summary.json").read_text())["note"] == "first day, new springs"
+    assert "<td>note</td><td>first day, new springs</td>" in (tmp_path / "r" / "index.html").read_text()
+    # a note replaces the last; a control character is refused; "" removes it
+    code, _, err = run_cli("runs", "note", "1", "bad \x1b[2J", "--db", db)
+    assert code == 2 and "control character" in err
+    assert json.loads(run_cli("runs", "note", "1", "two\nlines", "--db", db, "--json")[1])["note"] == "two\nlines"
+    code, _, err = run_cli("runs", "note", "1", "", "--db", db)
+    assert code == 0 and "note: none" in err
+    assert json.loads(run_cli("runs", "show", "1", "--db", db, "--json")[1])["note"] is None
+    assert run_cli("runs", "note", "7", "x", "--db", db)[0] == 2

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from importlib.resources import files
 
+import pytest
 from alembic import command
 from alembic.autogenerate import compare_metadata
 from alembic.runtime.migration import MigrationContext
@@ -51,9 +52,11 @@ def test_each_revision_lacks_only_what_the_later_ones_add(db_path, tmp_path):
     lease = {("add_column", c) for c in ("lease_token", "lease_host", "lease_pid", "heartbeat_at")}
     lease |= {("modify_type", "executor")}
     groups_and_tags = {("add_column", "group_name"), ("add_index", "ix_runs_group_name"), ("add_table", "run_tags")}
-    assert _changes(_diffs(_migrated(tmp_path / "3.db", "0003"))) == lease
-    assert _changes(_diffs(_migrated(tmp_path / "2.db", "0002"))) == lease | groups_and_tags
-    assert _changes(_diffs(_migrated(db_path, "0001"))) == lease | groups_and_tags | {("add_index", "ix_rollouts_best")}
+    note = {("add_column", "note")}
+    assert _changes(_diffs(_migrated(tmp_path / "5.db", "0005"))) == note
+    assert _changes(_diffs(_migrated(tmp_path / "3.db", "0003"))) == lease | note
+    assert _changes(_diffs(_migrated(tmp_path / "2.db", "0002"))) == lease | groups_and_tags | note
+    assert _changes(_diffs(_migrated(db_path, "0001"))) == lease | groups_and_tags | {("add_index", "ix_rollouts_best")} | note
 
 
 def test_upgrading_a_store_with_rollouts_keeps_every_rollout(tmp_path):
@@ -96,8 +99,8 @@ def test_migrations_ship_in_the_package():
     assert (migrations / "env.py").is_file() and (migrations / "script.py.mako").is_file()
     names = sorted(p.name for p in (migrations / "versions").iterdir() if p.name.endswith(".py"))
     assert names == ["0001_initial.py", "0002_best_index.py", "0003_groups_and_tags.py", "0004_run_lease.py",
-                     "0005_run_ids_never_reused.py"]
-    assert head_revision() == "0005"
+                     "0005_run_ids_never_reused.py", "0006_run_note.py"]
+    assert head_revision() == "0006"
 
 
 def test_the_head_revision_constant_is_alembics_head():
@@ -163,3 +166,30 @@ def test_a_store_upgraded_to_0005_never_gives_a_deleted_runs_id_again(tmp_path):
         assert [r.reward for r in store.rollouts(1)] == [0.5]  # the copy of runs kept its rollouts
         store.delete_run(2)
         assert store.create_run(name=None, task="function", config={}, config_hash="h", seed=3).run_id == 3
+
+
+def test_a_store_at_0005_upgrades_to_runs_with_notes_keeping_its_runs_and_rollouts(tmp_path):
+    from sqlalchemy import text
+
+    from evopolctl.store import RolloutStore, upgrade
+    from evopolctl.store.errors import StoreError
+
+    db = tmp_path / "0005.db"
+    engine = _migrated(db, "0005")
+    with engine.begin() as c:
+        c.execute(text(
+            "INSERT INTO runs (id, name, task, status, config, config_hash, seed, code_version, host, "
+            "created_at, updated_at, n_rollouts) VALUES (1, 'r1', 'function', 'finished', '{}', 'h', 0, "
+            "'0', 'h', '2026-01-01', '2026-01-01', 1)"))
+        c.execute(text("INSERT INTO rollouts VALUES (1, 1, 0, 0, 4, '[0.5]', 0.5, 'ok', NULL, NULL, 'none', 0.1, "
+                       "'{}', 1, '2026-01-01 00:00:00')"))
+    engine.dispose()
+    with pytest.raises(StoreError, match="evopolctl db upgrade"):
+        RolloutStore(str(db), create=False)  # an older schema is never migrated silently
+    assert upgrade(str(db)) == ("0005", "0006")
+    with RolloutStore(str(db), create=False) as store:
+        assert store.get_run(1).note is None and [r.reward for r in store.rollouts(1)] == [0.5]
+        assert store.note_run(1, "new springs,\nfirst day").note == "new springs,\nfirst day"
+        assert store.get_run("r1").note == "new springs,\nfirst day"
+        store.delete_run(1)
+        assert store.create_run(name=None, task="function", config={}, config_hash="h", seed=3).run_id == 2
