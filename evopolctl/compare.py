@@ -17,6 +17,7 @@ import itertools
 import math
 import time
 import tomllib
+from datetime import datetime, timezone
 from typing import Any, Callable
 
 import numpy as np
@@ -42,6 +43,20 @@ MAX_STUDY_POINTS = 1_000
 def run_name(group: str, variant: str, seed: int) -> str:
     """The name of a comparison's run: what finds it again when the comparison is continued."""
     return f"{group}-{variant}-s{seed}"
+
+
+def default_group(store: RolloutStore, experiment: Experiment, *, study: bool, now: datetime | None = None) -> str:
+    """The name of a new comparison group (or study) that is not given one: the experiment's
+    name (else its task), ``study`` for a study, and the UTC minute, ``walking-sim-2026-12-17-1714``;
+    ``-2``, ``-3`` ... where the store has a group (or a study's point group) of that name."""
+    moment = (now or datetime.now(timezone.utc)).strftime("%Y-%m-%d-%H%M")
+    stem = "-".join([experiment.name or experiment.task.kind, *(["study"] if study else []), moment])
+    taken = store.group_names()
+
+    def free(name: str) -> bool:
+        return name not in taken and not any(g.startswith(f"{name}:") for g in taken)
+
+    return next(c for c in itertools.chain([stem], (f"{stem}-{k}" for k in itertools.count(2))) if free(c))
 
 
 #: A setting swept by a study, and its values: ``("task.sim.spring_stiffness", [156.0, 1000.0])``.
@@ -192,7 +207,7 @@ def run_comparison(store: RolloutStore, experiment: Experiment, *, seeds: int, s
         raise ValueError(f"unknown variants {unknown}; choose from {list(VARIANTS)}")
     if len(set(variants)) != len(variants):
         raise BadInput(f"--variants {','.join(variants)}: a variant is named twice")
-    group = group or f"{experiment.name or experiment.task.kind}-compare-{int(time.time() * 1000)}"
+    group = group or default_group(store, experiment, study=bool(sweep_params))
     # Everything that can refuse the comparison does so before any run is created.
     check_pool_args(workers, backend, address)
     points = study_points(sweep_params) if sweep_params else [{}]

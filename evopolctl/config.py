@@ -191,10 +191,19 @@ class UserTaskParams(_Strict):
     timeout: float = Field(600.0, gt=0.0, le=MAX_TASK_TIMEOUT_S, description="Seconds the task's code may take for one rollout's evaluate (and for its import, its entry and initial): past it the rollout fails (counted by max_failures), or the task cannot be built (exit 2).")
 
 
+class HeadlineParams(_Strict):
+    """The figure a python task's results lead with (``[task.headline]``): one of its metrics."""
+
+    metric: str = Field(min_length=1, max_length=100, description="The metric (a key of each outcome's metrics) that `runs list`, `runs show`, progress, summaries and reports lead with, reward beside it.")
+    unit: str = Field("", max_length=40, description="Its unit, printed after the value (e.g. `m`).")
+    lower_is_better: bool = Field(True, description="Whether a lower value is better (a saving against the initial policy is shown then).")
+
+
 class PythonTaskParams(UserTaskParams):
     """A task from Python: ``entry`` builds it from ``[task.params]`` (docs/tasks.md)."""
 
     kind: Literal["python"] = "python"
+    headline: HeadlineParams | None = Field(None, description="The metric results lead with (`[task.headline]`); unset: the reward. Not part of the run's identity: changing it never stops a resume.")
     entry: str | None = Field(None, description="`module:callable` (a dotted attribute after the colon), or the name of an entry point in the group `evopolctl.tasks`; the callable gets [task.params] as keywords and returns a Task. Unset only for a task object handed to the library API.")
     params: dict[str, Any] = Field(default_factory=dict, description="Keyword arguments of the entry's callable (`[task.params]`).")
 
@@ -256,8 +265,10 @@ class Experiment(_Strict):
         return self
 
     def config_hash(self) -> str:
-        """SHA-256 of the canonical JSON of the validated experiment, the seed excluded."""
-        doc = self.model_dump(mode="json", exclude={"seed", "name"})
+        """SHA-256 of the canonical JSON of the validated experiment, the seed, the name and the
+        python task's headline excluded."""
+        # how results are shown (task.headline) is not what was learned
+        doc = self.model_dump(mode="json", exclude={"seed": True, "name": True, "task": {"headline": True}})
         return hashlib.sha256(json.dumps(doc, sort_keys=True).encode()).hexdigest()
 
 

@@ -1,8 +1,10 @@
-"""A run's result in its task's own units: what progress lines, end summaries and reports lead with.
+"""A run's result in its task's own units: what listings, progress lines, summaries and reports lead with.
 
 The reward is what PoWER maximises, but a user asks "how many joules?" or "how close to the
-goal?". Each task names the rollout figure that answers it; for walking, lower is better and
-the saving is against rollout 0, the initial (nominal) gait executed without noise.
+goal?". Each task names the rollout figure that answers it (:func:`figure_of`); for walking,
+lower is better and the saving is against rollout 0, the initial (nominal) gait executed
+without noise. A python task declares its own in ``[task.headline]``; a task that names none
+leads with the reward.
 """
 
 from __future__ import annotations
@@ -10,15 +12,61 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from evopolctl.store.domain import RolloutStatus, RunInfo
+from evopolctl.store.domain import Rollout, RolloutStatus, RunInfo
 from evopolctl.store.store import RolloutStore
 
-#: task -> (the rollout's figure: "energy" or a metric's name; what it is; its unit).
+
+@dataclass(frozen=True)
+class Figure:
+    """What a task's results lead with.
+
+    Attributes
+    ----------
+    key : str or None
+        ``"energy"`` (the rollout's energy column), a metric's name, or None: the reward.
+    quantity, unit : str
+        What the figure is and its unit ("" when it has none).
+    lower_is_better : bool
+    """
+
+    key: str | None
+    quantity: str
+    unit: str = ""
+    lower_is_better: bool = True
+
+    def value(self, rollout: Rollout) -> float | None:
+        """The figure of ``rollout``, or None where it has none (or it is not finite)."""
+        raw = (rollout.reward if self.key is None else rollout.energy if self.key == "energy"
+               else rollout.metrics.get(self.key))
+        if isinstance(raw, bool) or not isinstance(raw, (int, float)) or not math.isfinite(raw):
+            return None
+        return float(raw)
+
+    def label(self) -> str:
+        """``energy (J per cycle)``: an axis label."""
+        return f"{self.quantity} ({self.unit})" if self.unit else self.quantity
+
+
+REWARD = Figure(None, "reward", "", lower_is_better=False)
+
+#: The figure of each built-in task; a python task's is in its experiment (``task.headline``).
 FIGURES = {
-    "walking": ("energy", "energy", "J per cycle"),
-    "function": ("sse", "squared error", ""),
-    "obstacles": ("distance", "distance to the goal", ""),
+    "walking": Figure("energy", "energy", "J per cycle"),
+    "function": Figure("sse", "squared error"),
+    "obstacles": Figure("distance", "distance to the goal"),
+    "gymnasium": Figure("return", "return", lower_is_better=False),
 }
+
+
+def figure_of(run: RunInfo) -> Figure:
+    """The figure ``run``'s task leads with (:data:`FIGURES`, a python task's declared one, else the reward)."""
+    if run.task in FIGURES:
+        return FIGURES[run.task]
+    declared = run.config.get("experiment", {}).get("task", {}).get("headline")
+    if declared:
+        return Figure(declared["metric"], declared["metric"], declared.get("unit", ""),
+                      declared.get("lower_is_better", True))
+    return REWARD
 
 
 @dataclass(frozen=True)
@@ -43,43 +91,64 @@ class Headline:
     initial: float | None
     quantity: str
     unit: str
+    lower_is_better: bool = True
 
     @property
     def saving(self) -> float | None:
-        """1 - best / initial (a fraction), when both are known and the initial is positive."""
-        if self.best is None or not self.initial or self.initial <= 0:
+        """1 - best / initial (a fraction), for a figure where lower is better, when both are
+        known and the initial is positive."""
+        if not self.lower_is_better or self.best is None or not self.initial or self.initial <= 0:
             return None
         return 1.0 - self.best / self.initial
 
+    def value_text(self) -> str:
+        """``18.37 J per cycle``: the best in the task's units, or "" before the first ok rollout."""
+        if self.best is None:
+            return ""
+        return f"{self.best:.4g} {self.unit}".rstrip()
+
+    def doc(self) -> dict:
+        """Numbers as numbers, the unit in its own field (listings' JSON, overview.json)."""
+        return {"headline": self.quantity, "headline_value": self.best, "headline_unit": self.unit,
+                "headline_initial": self.initial, "saving": self.saving}
+
     def text(self) -> str:
-        """``best 14.2 J per cycle at rollout 87 (13.4 % below rollout 0's 16.4)``, or the reward."""
+        """``best energy 14.2 J per cycle at rollout 87 (13.4 % below the initial gait's 16.4)``, or the reward."""
         if self.best_rollout is None:
             return "no ok rollout yet"
-        if self.best is None:
+        if self.best is None or self.quantity == "reward":
             return f"best reward {self.best_reward:.6g} at rollout {self.best_rollout}"
-        unit = f" {self.unit}" if self.unit else ""
-        told = f"best {self.quantity} {self.best:.4g}{unit} at rollout {self.best_rollout}"
+        told = f"best {self.quantity} {self.value_text()} at rollout {self.best_rollout}"
         if self.saving is not None and self.quantity == "energy":
             return f"{told} ({100 * self.saving:.1f} % below the initial gait's {self.initial:.4g})"
         return f"{told} (reward {self.best_reward:.4g}; the initial policy's {self.initial:.4g})" if self.initial is not None else told
 
 
-def _figure(task: str, rollout) -> float | None:
-    key = FIGURES.get(task, (None,))[0]
-    value = rollout.energy if key == "energy" else rollout.metrics.get(key) if key else None
-    return None if value is None or not math.isfinite(value) else float(value)
+def headline_of(run: RunInfo, best: Rollout | None, first: Rollout | None) -> Headline:
+    """The :class:`Headline` of ``run`` from its best rollout and its first told one."""
+    figure = figure_of(run)
+    if best is None or run.best_rollout is None:
+        return Headline(None, None, None, None, figure.quantity, figure.unit, figure.lower_is_better)
+    return Headline(run.best_rollout, run.best_reward, figure.value(best),
+                    None if first is None else figure.value(first), figure.quantity, figure.unit,
+                    figure.lower_is_better)
 
 
 def headline(store: RolloutStore, run: RunInfo) -> Headline:
     """The :class:`Headline` of ``run`` as the store has it now."""
     run = store.get_run(run.run_id)  # the counters move while a run learns
-    _, quantity, unit = FIGURES.get(run.task, (None, "reward", ""))
-    if run.best_rollout is None:
-        return Headline(None, None, None, None, quantity, unit)
-    best = store.rollout(run.run_id, run.best_rollout)
-    # Rollout 0 is the initial policy unless a fault aborted it; then the next told one is.
-    first = store.rollout(run.run_id, 0)
-    if first.status is RolloutStatus.ABORTED:
-        first = next((r for r in store.rollouts(run.run_id) if r.status is not RolloutStatus.ABORTED), None)
-    return Headline(run.best_rollout, run.best_reward, _figure(run.task, best),
-                    None if first is None else _figure(run.task, first), quantity, unit)
+    return headlines(store, [run])[run.run_id]
+
+
+def headlines(store: RolloutStore, runs: list[RunInfo]) -> dict[int, Headline]:
+    """The :class:`Headline` of each of ``runs`` (by run id), read with one query for all."""
+    wanted = [(r.run_id, i) for r in runs if r.best_rollout is not None for i in (0, r.best_rollout)]
+    found = store.rollouts_at(wanted)
+    result = {}
+    for run in runs:
+        first = found.get((run.run_id, 0))
+        # Rollout 0 is the initial policy unless a fault aborted it; then the next told one is.
+        if first is not None and first.status is RolloutStatus.ABORTED:
+            first = next((r for r in store.rollouts(run.run_id) if r.status is not RolloutStatus.ABORTED), None)
+        result[run.run_id] = headline_of(run, found.get((run.run_id, run.best_rollout)), first)
+    return result

@@ -13,7 +13,7 @@ from typing import Annotated, Any
 
 import typer
 from rich.console import Console
-from rich.table import Table
+from rich.table import Column, Table
 from rich.text import Text
 
 from evopolctl.errors import BadInput
@@ -64,10 +64,16 @@ def print_table(table: Table) -> None:
     sys.stdout.flush()
 
 
-def print_listing(docs: Sequence[dict], columns: Sequence[tuple[str, Callable[[dict], Any]]],
-                  fmt: OutputFormat) -> None:
-    """Records on stdout: a table of ``columns`` (header, cell of a doc), a JSON list of the
-    docs, or CSV of every key of the docs."""
+#: A listing's column: header, the cell of a doc, and (optional) when it gives way on a narrow
+#: terminal: 0 never (its cells wrap instead), higher numbers first.
+ListingColumn = tuple[str, Callable[[dict], Any]] | tuple[str, Callable[[dict], Any], int]
+
+
+def print_listing(docs: Sequence[dict], columns: Sequence[ListingColumn], fmt: OutputFormat) -> None:
+    """Records on stdout: a table of ``columns``, a JSON list of the docs, or CSV of every key
+    of the docs. On a terminal the table fits its width: columns empty in every row, then
+    those that give way first are left out (``--format json|csv`` or a pipe has them all), and
+    what still does not fit wraps: a cell is never cut."""
     if fmt is OutputFormat.JSON:
         print_json(list(docs))
     elif fmt is OutputFormat.CSV:
@@ -77,10 +83,30 @@ def print_listing(docs: Sequence[dict], columns: Sequence[tuple[str, Callable[[d
         writer.writerows([csv_cell(d.get(k)) for k in keys] for d in docs)
         sys.stdout.flush()
     else:
-        table = Table(*(header for header, _ in columns))
-        for d in docs:
-            table.add_row(*(Text(_cell(cell(d))) for _, cell in columns))
+        cells = [[_cell(c[1](d)) for d in docs] for c in columns]
+        shown = list(range(len(columns)))
+        if out.is_terminal:
+            shown = _fitting(columns, cells, out.width)
+        table = Table(*(Column(columns[i][0], overflow="fold") for i in shown))
+        for row in range(len(docs)):
+            table.add_row(*(Text(cells[i][row]) for i in shown))
         print_table(table)
+
+
+def _fitting(columns: Sequence[ListingColumn], cells: list[list[str]], width: int) -> list[int]:
+    """The columns of a terminal table of ``width``: without those empty in every row, then
+    without those that may give way (rank > 0), highest first, until the rest fit unwrapped."""
+    rank = [c[2] if len(c) > 2 else 0 for c in columns]
+    shown = [i for i, col in enumerate(cells) if any(col)]
+
+    def needed(chosen: list[int]) -> int:  # rich's box: 3 characters per column and 1 more
+        return sum(max(len(columns[i][0]), *(len(c) for c in cells[i]), 0) + 3 for i in chosen) + 1
+
+    for i in sorted((i for i in shown if rank[i]), key=lambda i: -rank[i]):
+        if needed(shown) <= width:
+            break
+        shown.remove(i)
+    return shown
 
 
 def _cell(value: Any) -> str:
@@ -155,13 +181,23 @@ def parse_knots(text: str | None) -> list[float] | None:
         raise BadInput(f"--knots: {exc}") from exc
 
 
-def run_doc(run) -> dict:
-    """A run as the JSON of ``runs show`` (and ``learn``/``resume``)."""
+def run_docs(store, runs: Sequence) -> list[dict]:
+    """Runs as the JSON of ``runs show`` (and ``runs list``, ``learn``, ``resume``), each with its
+    headline: the best in the task's own units (:mod:`evopolctl.headline`), reward beside it."""
+    from evopolctl.headline import headlines
+
+    heads = headlines(store, list(runs))
+    return [run_doc(run, heads[run.run_id]) for run in runs]
+
+
+def run_doc(run, head) -> dict:
+    """A run and its :class:`~evopolctl.headline.Headline` as the JSON of ``runs show``."""
     return {
         "run_id": run.run_id, "name": run.name, "task": run.task, "status": run.status.value,
-        "n_rollouts": run.n_rollouts, "best_reward": run.best_reward, "best_rollout": run.best_rollout,
+        "n_rollouts": run.n_rollouts, **head.doc(), "best_reward": run.best_reward, "best_rollout": run.best_rollout,
         "resolution": run.resolution, "seed": run.seed, "config_hash": run.config_hash,
-        "group": run.group, "tags": dict(run.tags), "note": run.note, "variant": run.config.get("variant"),
+        "group": run.group, "variant": run.config.get("variant"), "study": run.config.get("study"),
+        "point": run.config.get("overrides") or {}, "tags": dict(run.tags), "note": run.note,
         "source": run.config.get("source"), "task_source": run.config.get("task"),
         "task_changes": run.config.get("task_changes", []), "code_version": run.code_version, "host": run.host,
         "created_at": run.created_at, "updated_at": run.updated_at,

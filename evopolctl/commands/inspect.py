@@ -13,7 +13,7 @@ from rich.text import Text
 
 from evopolctl.commands.common import (
     DbOpt, FormatOpt, JsonOpt, err, output_format, print_json, print_listing, print_table, rollout_doc,
-    run_doc, writable,
+    run_docs, writable,
 )
 from evopolctl.config import MAX_ROLLOUTS
 from evopolctl.errors import BadInput
@@ -108,12 +108,25 @@ def parse_since(text: str, now: datetime | None = None) -> datetime:
     return moment if moment.tzinfo else moment.replace(tzinfo=timezone.utc)
 
 
+def _point_text(point: dict) -> str:
+    """A study point's settings, by their last name: ``spring_stiffness=156``."""
+    return ",".join(f"{path.rsplit('.', 1)[-1]}={value}" for path, value in point.items())
+
+
+def _headline_text(d: dict) -> str:
+    value = d["headline_value"]
+    return "" if value is None else f"{value:.4g} {d['headline_unit']}".rstrip()
+
+
+#: runs list's columns; the third number says which give way first on a narrow terminal (group
+#: and point last: a comparison's run names them already, ``GROUP-VARIANT-sSEED``).
 RUN_COLUMNS = (
-    ("id", lambda d: d["run_id"]), ("name", lambda d: d["name"]), ("task", lambda d: d["task"]),
-    ("status", lambda d: d["status"]), ("rollouts", lambda d: d["n_rollouts"]),
-    ("best", lambda d: _fmt(d["best_reward"])), ("knots", lambda d: d["resolution"]),
-    ("seed", lambda d: d["seed"]), ("group", lambda d: d["group"]), ("tags", lambda d: _tags_text(d["tags"])),
-    ("created", lambda d: d["created_at"].strftime("%Y-%m-%d %H:%M")),
+    ("id", lambda d: d["run_id"], 0), ("name", lambda d: d["name"], 0), ("task", lambda d: d["task"], 5),
+    ("status", lambda d: d["status"], 0), ("variant", lambda d: d["variant"], 0), ("group", lambda d: d["group"], 1),
+    ("point", lambda d: _point_text(d["point"]), 1), ("best", _headline_text, 0),
+    ("reward", lambda d: _fmt(d["best_reward"], ".4g"), 4), ("rollouts", lambda d: d["n_rollouts"], 3),
+    ("knots", lambda d: d["resolution"], 7), ("seed", lambda d: d["seed"], 8),
+    ("tags", lambda d: _tags_text(d["tags"]), 2), ("created", lambda d: d["created_at"].strftime("%Y-%m-%d %H:%M"), 6),
 )
 
 
@@ -135,14 +148,15 @@ def runs_list(
     moment = None if since is None else parse_since(since)
     with RolloutStore(db, create=False) as store:
         runs = store.list_runs(status=status or (), task=task, group=group, tags=tags, name=name, since=moment)
-    print_listing([run_doc(r) for r in runs], RUN_COLUMNS, chosen)
+        docs = run_docs(store, runs)
+    print_listing(docs, RUN_COLUMNS, chosen)
 
 
 @runs_app.command("show")
 def runs_show(run: RunArg, db: DbOpt = None, as_json: JsonOpt = False) -> None:
     """One run: status, progress, best rollout, resolution, group, tags, where it came from."""
     with RolloutStore(db, create=False) as store:
-        _show(run_doc(store.get_run(run)), as_json)
+        _show(run_docs(store, [store.get_run(run)])[0], as_json)
 
 
 @runs_app.command("delete")
@@ -175,9 +189,9 @@ def runs_rename(run: RunArg, new: Annotated[str, typer.Argument(help="The new na
     with RolloutStore(db, create=False) as store:
         info = store.get_run(run)
         renamed = store.rename_run(info.run_id, new)
-    if as_json:
-        print_json(run_doc(renamed))
-    else:
+        if as_json:
+            print_json(run_docs(store, [renamed])[0])
+    if not as_json:
         err.print(f"run {renamed.run_id}: {info.name} -> {renamed.name}")
 
 
@@ -187,8 +201,7 @@ def runs_tag(run: RunArg, tags: Annotated[list[str], typer.Argument(help="KEY=VA
     """Set tags on a run (a key it has gets the new value)."""
     pairs = _key_values(tags, "tag")
     with RolloutStore(db, create=False) as store:
-        tagged = store.tag_run(store.get_run(run).run_id, pairs)
-    _tags_done(tagged, as_json)
+        _tags_done(store, store.tag_run(store.get_run(run).run_id, pairs), as_json)
 
 
 @runs_app.command("note")
@@ -197,9 +210,9 @@ def runs_note(run: RunArg, text: Annotated[str, typer.Argument(help='The note (f
     """Keep a free-text note with a run (it replaces the one it had), shown by runs show and the report."""
     with RolloutStore(db, create=False) as store:
         noted = store.note_run(store.get_run(run).run_id, text)
-    if as_json:
-        print_json(run_doc(noted))
-    else:
+        if as_json:
+            print_json(run_docs(store, [noted])[0])
+    if not as_json:
         err.print(f"run {noted.run_id} ({noted.name}) note: {noted.note or 'none'}")
 
 
@@ -208,13 +221,12 @@ def runs_untag(run: RunArg, keys: Annotated[list[str], typer.Argument(help="Keys
                db: DbOpt = None, as_json: JsonOpt = False) -> None:
     """Remove tags from a run."""
     with RolloutStore(db, create=False) as store:
-        untagged = store.untag_run(store.get_run(run).run_id, keys)
-    _tags_done(untagged, as_json)
+        _tags_done(store, store.untag_run(store.get_run(run).run_id, keys), as_json)
 
 
-def _tags_done(info, as_json: bool) -> None:
+def _tags_done(store: RolloutStore, info, as_json: bool) -> None:
     if as_json:
-        print_json(run_doc(info))
+        print_json(run_docs(store, [info])[0])
     else:
         err.print(f"run {info.run_id} ({info.name}) tags: {_tags_text(info.tags) or 'none'}")
 

@@ -14,10 +14,11 @@ from typing import Annotated
 import typer
 
 from evopolctl import api, loop
-from evopolctl.commands.common import (DbOpt, JsonOpt, check_store_folder, err, print_json, resume_hint, run_doc, say,
+from evopolctl.commands.common import (DbOpt, JsonOpt, check_store_folder, err, print_json, resume_hint, run_docs, say,
                                        with_db)
 from evopolctl.commands.progress import Pause, clock, every_s, progress
-from evopolctl.compare import DEFAULT_VARIANTS, VARIANTS, parse_sweep_param, run_comparison, study_points
+from evopolctl.compare import (DEFAULT_VARIANTS, VARIANTS, default_group, parse_sweep_param, run_comparison,
+                               study_points)
 from evopolctl.config import MAX_SEED, MAX_SEEDS, MAX_SWEEP_POINTS, load_experiment
 from evopolctl.errors import BadInput, Terminated, interrupt_exit_code
 from evopolctl.extras import check_before_runs
@@ -134,7 +135,7 @@ def _drive(store: RolloutStore, run, max_rollouts: int | None, db: str | None, a
             f"when the fault is cleared, resume with:\n  {resume_hint(run.run_id, db, again)}")
         raise typer.Exit(1)
     if as_json:
-        print_json(run_doc(finished))
+        print_json(run_docs(store, [finished])[0])
     print_summary(store, finished, db, time.monotonic() - started, again)
 
 
@@ -233,13 +234,16 @@ def compare(
     check_before_runs(variants=chosen, backend=backend)
     check_store_folder(db)
     kind = "study" if swept else "compare"
-    group_name = group or f"{experiment.name or experiment.task.kind}-{kind}-{int(time.time() * 1000)}"
     per_run = experiment.learner.n_rollouts
     sizes = {v: (sweep_points, 1) if v == "sweep" else (per_run, seeds) for v in chosen}
     n_points = len(study_points(swept)) if swept else 1
     n_runs = n_points * sum(k for _, k in sizes.values())
     check_pool_args(workers, backend, address)
     workers = useful_workers(workers, n_runs, "run", f"the comparison has {n_runs}")
+    if group is None:  # named before any work: the interrupt hint repeats it
+        with RolloutStore(db) as store:
+            group = default_group(store, experiment, study=bool(swept))
+    group_name = group
     hint = compare_hint(file, group_name, seeds, seed_base, chosen, sweep_points, db, sweep_param,
                         pool_options(workers, backend, address))
     with RolloutStore(db) as store, progress(n_points * sum(n * k for n, k in sizes.values()), kind) as bar:

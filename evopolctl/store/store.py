@@ -332,6 +332,11 @@ class RolloutStore:
         # the status a reader sees depends on the lease, so it is filtered after reading
         return [run for run in runs if not wanted or run.status in wanted]
 
+    def group_names(self) -> set[str]:
+        """The comparison groups that have runs in the store (a study's: one per point)."""
+        with self._session() as s:
+            return set(s.scalars(select(RunModel.group_name).where(RunModel.group_name.is_not(None)).distinct()))
+
     def rename_run(self, run_id: int, name: str) -> RunInfo:
         """Give a run another name; its id, rollouts and everything else stay.
 
@@ -680,6 +685,19 @@ class RolloutStore:
             if not found:
                 raise self._rollout_not_found(s, run_id, index)
             return found[0]
+
+    def rollouts_at(self, wanted: Sequence[tuple[int, int]]) -> dict[tuple[int, int], Rollout]:
+        """The rollouts at these ``(run_id, index)`` places, by place; a place with none is left out."""
+        pairs = sorted(set(wanted))
+        found: dict[tuple[int, int], Rollout] = {}
+        with self._session() as s:
+            for start in range(0, len(pairs), 250):  # a database limits the parameters of one statement
+                chunk = pairs[start:start + 250]
+                query = select(RolloutModel).where(or_(*(
+                    (RolloutModel.run_id == run_id) & (RolloutModel.idx == index) for run_id, index in chunk)))
+                for rollout in self._with_trace_names(s, query):
+                    found[(rollout.run_id, rollout.index)] = rollout
+        return found
 
     def _with_trace_names(self, s: Session, query: Select) -> list[Rollout]:
         rows = s.scalars(query).all()

@@ -105,3 +105,75 @@ def test_runs_note_keeps_a_note_shown_by_runs_show_and_the_report_and_removes_it
     assert code == 0 and "note: none" in err
     assert json.loads(run_cli("runs", "show", "1", "--db", db, "--json")[1])["note"] is None
     assert run_cli("runs", "note", "7", "x", "--db", db)[0] == 2
+
+
+# -- item 3: runs list on a terminal, readable default groups ---------------------------------
+
+def plain(text: str) -> str:
+    """A terminal's output without its colour and bold escapes."""
+    return re.sub(r"\x1b\[[0-9;]*m", "", text)
+
+
+def terminal_rows(text: str) -> list[list[str]]:
+    """The rows of a boxed rich table, each cell's wrapped lines joined (a row starts where the
+    id column has a value)."""
+    rows: list[list[str]] = []
+    for line in text.splitlines():
+        if not line.startswith("\u2502"):
+            continue
+        cells = [c.strip() for c in line.strip("\u2502").split("\u2502")]
+        if cells[0]:
+            rows.append(cells)
+        else:
+            rows[-1] = [a + b for a, b in zip(rows[-1], cells)]
+    return rows
+
+
+@pytest.mark.parametrize("width", [80, 100])
+def test_runs_list_on_a_narrow_terminal_shows_variant_and_headline_and_never_cuts_a_name(small_function, db, width):
+    cli("compare", str(small_function), "--seeds", "1", "--db", db)
+    cli("compare", str(small_function), "--seeds", "1", "--db", db, "--sweep-param", "learner.variance=0.01,0.02")
+    names = [r["name"] for r in json.loads(cli("runs", "list", "--db", db, "--json").stdout)]
+    shown = plain(cli("runs", "list", "--db", db, env={"TTY_COMPATIBLE": "1", "COLUMNS": str(width)}).stdout)
+    assert "\u2501" in shown and "\u2026" not in shown  # boxed, as on a terminal; nothing cut with an ellipsis
+    assert max(len(line) for line in shown.splitlines()) <= width
+    header = [h.strip() for h in next(line for line in shown.splitlines() if "\u2503" in line).strip("\u2503").split("\u2503")]
+    assert header[:2] == ["id", "name"] and {"status", "variant", "best"} <= set(header)
+    rows = terminal_rows(shown)
+    assert [r[1] for r in rows] == names  # every name whole, wrapped where it must be
+    assert [r[header.index("variant")] for r in rows] == ["fixed", "evolving"] * 3
+    docs = json.loads(cli("runs", "list", "--db", db, "--json").stdout)
+    assert [float(r[header.index("best")]) for r in rows] == pytest.approx([d["headline_value"] for d in docs], rel=1e-3)
+    wide = plain(cli("runs", "list", "--db", db, env={"TTY_COMPATIBLE": "1", "COLUMNS": "250"}).stdout)
+    header = [h.strip() for h in next(line for line in wide.splitlines() if "\u2503" in line).strip("\u2503").split("\u2503")]
+    assert {"group", "point", "reward", "task", "rollouts", "created"} <= set(header)
+
+
+def test_default_groups_are_the_files_name_and_the_minute_and_never_join_an_existing_group(small_function, db):
+    first = json.loads(cli("compare", str(small_function), "--seeds", "1", "--db", db, "--json").stdout)["group"]
+    second = json.loads(cli("compare", str(small_function), "--seeds", "1", "--db", db, "--json").stdout)["group"]
+    study = json.loads(cli("compare", str(small_function), "--seeds", "1", "--db", db, "--json",
+                           "--sweep-param", "learner.variance=0.01,0.02").stdout)["study"]
+    assert re.fullmatch(r"function-\d{4}-\d\d-\d\d-\d{4}", first), first
+    # the same minute: a counter; the next minute: its own name
+    assert second == f"{first}-2" or (second > first and re.fullmatch(r"function-\d{4}-\d\d-\d\d-\d{4}", second))
+    assert re.fullmatch(r"function-study-\d{4}-\d\d-\d\d-\d{4}(-\d+)?", study), study
+    with RolloutStore(db, create=False) as store:
+        assert [len(store.list_runs(group=g)) for g in (first, second)] == [2, 2]
+        assert {r.config["variant"] for r in store.list_runs(group=first)} == {"fixed", "evolving"}
+
+
+def test_default_group_adds_a_counter_for_a_taken_name_and_a_study_point_takes_it_too(db):
+    from datetime import datetime, timezone
+
+    from evopolctl.compare import default_group
+    from evopolctl.config import load_experiment
+
+    experiment = load_experiment(RUNS / "walking-sim.toml")
+    now = datetime(2026, 12, 17, 17, 14, 59, tzinfo=timezone.utc)
+    with RolloutStore(db) as store:
+        assert default_group(store, experiment, study=False, now=now) == "walking-sim-2026-12-17-1714"
+        for group in ("walking-sim-2026-12-17-1714", "walking-sim-study-2026-12-17-1714:spring_stiffness=156"):
+            store.create_run(name=None, task="walking", config={"group": group}, config_hash="h", seed=0)
+        assert default_group(store, experiment, study=False, now=now) == "walking-sim-2026-12-17-1714-2"
+        assert default_group(store, experiment, study=True, now=now) == "walking-sim-study-2026-12-17-1714-2"

@@ -129,8 +129,9 @@ def test_group_and_tags_are_columns_of_runs_list_as_table_and_csv(run_cli, small
     run_cli("compare", str(small_function), "--seeds", "1", "--group", "g2", "--db", db)
     run_cli("runs", "tag", "1", "a=1", "--db", db)
     code, out, _ = run_cli("runs", "list", "--db", db)
-    header, first = out.splitlines()[:2]
-    assert code == 0 and header.split()[8:10] == ["group", "tags"] and first.split()[8:10] == ["g2", "a=1"]
+    header, first = (line.split() for line in out.splitlines()[:2])
+    assert code == 0 and header[:6] == ["id", "name", "task", "status", "variant", "group"]
+    assert first[4:6] == ["fixed", "g2"] and first[header.index("tags") - 1] == "a=1"  # point is empty
     code, out, _ = run_cli("runs", "list", "--db", db, "--format", "csv")
     rows = list(csv.DictReader(io.StringIO(out)))
     assert code == 0 and [r["group"] for r in rows] == ["g2", "g2"]
