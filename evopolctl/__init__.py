@@ -22,6 +22,7 @@ _LAZY = {
     "learn": "evopolctl.api",
     "resume": "evopolctl.api",
     "open_store": "evopolctl.api",
+    "search_runs": "evopolctl.api",
     "Outcome": "evopolctl.execution",
     "RolloutStatus": "evopolctl.execution",
     "Task": "evopolctl.tasks.base",

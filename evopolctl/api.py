@@ -215,3 +215,28 @@ def compare(experiment: ExperimentLike, task: Any | None = None, *, db: StoreLik
         return run_comparison(store, exp, seeds=seeds, seed_base=seed_base, source=source, group=group,
                               on_rollout=on_rollout, workers=workers, backend=backend, address=address,
                               variants=tuple(variants), sweep_points=sweep_points, task=built)
+
+
+def search_runs(where: str | None = None, *, db: StoreLike = None, sort: str | None = None,
+                status: tuple[str, ...] = (), task: str | None = None, group: str | None = None,
+                tags: dict[str, str] | None = None, name: str | None = None, since: datetime | None = None,
+                as_frame: bool = False) -> list[dict] | Any:
+    """The runs ``evopolctl runs list --where WHERE --sort SORT`` lists, as MLflow's
+    ``search_runs(filter_string=...)``: a list of dicts (each what ``runs show --json`` gives,
+    times as datetimes), or with ``as_frame`` a pandas DataFrame of them (pandas must be installed).
+
+    ``where`` and ``sort`` are the filter language of :mod:`evopolctl.search`
+    (``"energy_per_cycle < 19 and sim.spring_stiffness >= 1000"``, ``"headline"``); the other
+    filters are ``runs list``'s. A bad filter or an unknown key is BadInput naming it.
+    """
+    from evopolctl.search import search
+
+    if as_frame:
+        try:
+            import pandas
+        except ImportError:
+            raise BadInput("search_runs(as_frame=True) needs pandas: pip install pandas") from None
+    with _opened(db, create=False) as store:
+        runs = store.list_runs(status=status, task=task, group=group, tags=tags, name=name, since=since)
+        docs = search(store, runs, where=where, sort=sort)
+    return pandas.DataFrame(docs) if as_frame else docs

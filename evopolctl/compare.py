@@ -24,6 +24,7 @@ import numpy as np
 
 from evopolctl.config import Experiment
 from evopolctl.errors import BadInput
+from evopolctl.headline import Headline, headlines
 from evopolctl.loop import (BASELINES, SWEEP_POINTS, RolloutEvent, learn, setting_table, start_run,
                             variant_experiment, with_overrides)
 from evopolctl.store.domain import RolloutStatus, RunInfo, RunStatus
@@ -264,7 +265,9 @@ def reward_matrix(store: RolloutStore, runs: list[RunInfo]) -> np.ndarray:
 
 
 def summarize(store: RolloutStore, group: str) -> dict:
-    """Per variant: final reward mean and std, per-rollout mean and std curves, goal share.
+    """Per variant: the best in the task's units over seeds (``headline_mean``, ``headline_std``,
+    ``headline``, ``headline_unit``), final reward mean and std, per-rollout mean and std
+    curves, goal share.
 
     Runs with no told rollout yet (planned, not started) are left out; a run's final reward
     is that of its last told rollout.
@@ -288,6 +291,7 @@ def summarize(store: RolloutStore, group: str) -> dict:
             "mean": np.nanmean(rewards, axis=0).tolist(),
             "std": np.nanstd(rewards, axis=0).tolist(),
         }
+        entry.update(_headline_stats(list(headlines(store, runs).values())))
         if all("reached_goal" in r.metrics for r in last):
             entry["goal_share"] = float(np.mean([r.metrics["reached_goal"] for r in last]))
         energies = [energy_summary(told[run.run_id]) for run in runs]
@@ -295,6 +299,23 @@ def summarize(store: RolloutStore, group: str) -> dict:
             entry.update(_energy_stats(energies))
         doc["variants"][variant] = entry
     return doc
+
+
+def _headline_stats(heads: list[Headline]) -> dict:
+    """Mean and population std over runs of each run's best in the task's units (what the
+    summary leads with), the quantity and its unit; the means are None where no run has one."""
+    values = [h.best for h in heads if h.best is not None]
+    return {"headline": heads[0].quantity, "headline_unit": heads[0].unit,
+            "headline_mean": float(np.mean(values)) if values else None,
+            "headline_std": float(np.std(values)) if values else None}
+
+
+def headline_text(entry: dict) -> str:
+    """``best energy 18.37 +- 0.21 J per cycle``: a summarised variant's lead (:func:`summarize`)."""
+    if entry.get("headline_mean") is None:
+        return f"best {entry['headline']}: none yet"
+    unit = f" {entry['headline_unit']}" if entry["headline_unit"] else ""
+    return f"best {entry['headline']} {entry['headline_mean']:.4g} +- {entry['headline_std']:.2g}{unit}"
 
 
 def walked(rollouts: list) -> list:

@@ -181,29 +181,6 @@ def parse_knots(text: str | None) -> list[float] | None:
         raise BadInput(f"--knots: {exc}") from exc
 
 
-def run_docs(store, runs: Sequence) -> list[dict]:
-    """Runs as the JSON of ``runs show`` (and ``runs list``, ``learn``, ``resume``), each with its
-    headline: the best in the task's own units (:mod:`evopolctl.headline`), reward beside it."""
-    from evopolctl.headline import headlines
-
-    heads = headlines(store, list(runs))
-    return [run_doc(run, heads[run.run_id]) for run in runs]
-
-
-def run_doc(run, head) -> dict:
-    """A run and its :class:`~evopolctl.headline.Headline` as the JSON of ``runs show``."""
-    return {
-        "run_id": run.run_id, "name": run.name, "task": run.task, "status": run.status.value,
-        "n_rollouts": run.n_rollouts, **head.doc(), "best_reward": run.best_reward, "best_rollout": run.best_rollout,
-        "resolution": run.resolution, "seed": run.seed, "config_hash": run.config_hash,
-        "group": run.group, "variant": run.config.get("variant"), "study": run.config.get("study"),
-        "point": run.config.get("overrides") or {}, "tags": dict(run.tags), "note": run.note,
-        "source": run.config.get("source"), "task_source": run.config.get("task"),
-        "task_changes": run.config.get("task_changes", []), "code_version": run.code_version, "host": run.host,
-        "created_at": run.created_at, "updated_at": run.updated_at,
-    }
-
-
 def rollout_doc(r) -> dict:
     """A rollout as the JSON of ``rollouts list`` / ``rollouts show``."""
     return {

@@ -13,12 +13,13 @@ from rich.text import Text
 
 from evopolctl.commands.common import (
     DbOpt, FormatOpt, JsonOpt, err, output_format, print_json, print_listing, print_table, rollout_doc,
-    run_docs, writable,
+    writable,
 )
 from evopolctl.config import MAX_ROLLOUTS
 from evopolctl.errors import BadInput
 from evopolctl.export import ExportFormat, TraceFormat, export, export_traces
 from evopolctl.jsondoc import dumps
+from evopolctl.search import parse, run_docs, search
 from evopolctl.store.domain import RunStatus
 from evopolctl.store.store import RolloutStore
 
@@ -138,17 +139,21 @@ def runs_list(
     tag: Annotated[list[str] | None, typer.Option(help="Only runs tagged KEY=VALUE (repeat: all of them).")] = None,
     name: Annotated[str | None, typer.Option(help="Only runs whose name matches this shell pattern ('walk*').")] = None,
     since: Annotated[str | None, typer.Option(help="Only runs created since a date (2026-12-01), a time or an age (6h, 2d).")] = None,
+    where: Annotated[str | None, typer.Option(help="Only runs this filter admits: comparisons of metrics (of the best rollout), settings and fields joined by and/or, e.g. 'energy_per_cycle < 19 and sim.spring_stiffness >= 1000'.")] = None,
+    sort: Annotated[str | None, typer.Option(help="Order by a key (headline: best first; any metric, setting or field), optionally followed by asc or desc: 'energy_per_cycle desc'.")] = None,
     fmt: FormatOpt = None,
     db: DbOpt = None,
     as_json: JsonOpt = False,
 ) -> None:
-    """The runs in the store, oldest first, with their group and tags (filters combine)."""
+    """The runs in the store, oldest first (or --sort), with their variant, group and best in the task's units (filters combine)."""
     chosen = output_format(fmt, as_json)
     tags = _key_values(tag or [], "--tag")
     moment = None if since is None else parse_since(since)
+    if where is not None:
+        parse(where)  # a bad filter is refused before the store is read
     with RolloutStore(db, create=False) as store:
         runs = store.list_runs(status=status or (), task=task, group=group, tags=tags, name=name, since=moment)
-        docs = run_docs(store, runs)
+        docs = search(store, runs, where=where, sort=sort)
     print_listing(docs, RUN_COLUMNS, chosen)
 
 

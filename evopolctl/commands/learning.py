@@ -14,15 +14,16 @@ from typing import Annotated
 import typer
 
 from evopolctl import api, loop
-from evopolctl.commands.common import (DbOpt, JsonOpt, check_store_folder, err, print_json, resume_hint, run_docs, say,
+from evopolctl.commands.common import (DbOpt, JsonOpt, check_store_folder, err, print_json, resume_hint, say,
                                        with_db)
 from evopolctl.commands.progress import Pause, clock, every_s, progress
-from evopolctl.compare import (DEFAULT_VARIANTS, VARIANTS, default_group, parse_sweep_param, run_comparison,
-                               study_points)
+from evopolctl.compare import (DEFAULT_VARIANTS, VARIANTS, default_group, headline_text, parse_sweep_param,
+                               run_comparison, study_points)
 from evopolctl.config import MAX_SEED, MAX_SEEDS, MAX_SWEEP_POINTS, load_experiment
 from evopolctl.errors import BadInput, Terminated, interrupt_exit_code
 from evopolctl.extras import check_before_runs
 from evopolctl.headline import headline
+from evopolctl.search import run_docs
 from evopolctl.store.domain import RunStatus
 from evopolctl.store.store import RolloutStore
 from evopolctl.tasks import Task, make_task
@@ -274,8 +275,8 @@ def compare(
         goal = f", goal reached in {100 * v['goal_share']:.0f} %" if "goal_share" in v else ""
         saving = (f", energy saving {100 * v['saving_mean']:.1f} +- {100 * v['saving_std']:.1f} %"
                   if "saving_mean" in v else "")
-        err.print(f"{variant:9s} final reward {v['final_mean']:.4g} +- {v['final_std']:.4g} "
-                  f"over {len(v['runs'])} seeds (knots {v['final_resolution']}){goal}{saving}")
+        err.print(f"{variant:9s} {headline_text(v)} over {len(v['runs'])} seeds, final reward {v['final_mean']:.4g} "
+                  f"+- {v['final_std']:.4g} (knots {v['final_resolution']}){goal}{saving}")
     shown = (doc["variants"].get("evolving") or next(iter(doc["variants"].values()), {"runs": []}))["runs"]
     err.print(f"group {doc['group']}: the report of any of its runs draws the comparison"
               + (f"\nnext: {with_db(f'evopolctl report {shown[0]}', db)}" if shown else ""))

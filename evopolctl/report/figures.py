@@ -15,6 +15,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 from matplotlib.patches import Rectangle  # noqa: E402
 
+from evopolctl.headline import REWARD, Figure  # noqa: E402
 from evopolctl.policy import SplinePolicy  # noqa: E402
 from evopolctl.store.domain import Rollout  # noqa: E402
 from evopolctl.tasks.function import target  # noqa: E402
@@ -98,16 +99,28 @@ def convergence_figure(path: Path, curves: dict[str, tuple[np.ndarray, np.ndarra
     return save_figure(fig, path)
 
 
-def reward_figure(path: Path, rollouts: list[Rollout], title: str) -> Path:
-    """The run's reward per rollout, with the policy's number of knots."""
-    fig, ax = plt.subplots(figsize=(7, 4))
+def reward_figure(path: Path, rollouts: list[Rollout], title: str, figure: Figure = REWARD) -> Path:
+    """The run's reward per rollout, with the policy's number of knots; below a task's own
+    figure (:func:`evopolctl.headline.figure_of`: energy in J per cycle, a return, ...) per
+    rollout, the panel on top, in its units."""
+    own = figure.key is not None
+    fig, axes = plt.subplots(2 if own else 1, 1, figsize=(7, 6.5 if own else 4), sharex=True, squeeze=False)
     idx = np.array([r.index for r in rollouts])
+    if own:
+        top = axes[0, 0]
+        values = [figure.value(r) for r in rollouts]
+        top.plot(idx, [np.nan if v is None else v for v in values], ".-", color="tab:green", label=figure.quantity)
+        top.set_ylabel(figure.label())
+        top.set_title(title, pad=8)
+        top.grid(alpha=0.3)
+    ax = axes[-1, 0]
     reward, = ax.plot(idx, [r.reward for r in rollouts], ".-", color="tab:blue", label="reward")
     ax.set(xlabel="rollout", ylabel="reward")
-    ax.set_title(title, pad=24)
+    if not own:
+        ax.set_title(title, pad=24)
     ax2 = ax.twinx()
     knots, = ax2.step(idx, [r.resolution for r in rollouts], where="post", color="tab:gray", label="knots")
     ax2.set_ylabel("knots")
-    # Between the title and the axes: a figure legend sat on the tick labels, one inside on the curves.
+    # Between the title (or the panel above) and the axes: a legend inside sat on the curves.
     ax.legend(handles=[reward, knots], loc="lower center", bbox_to_anchor=(0.5, 1.0), ncol=2, frameon=False, fontsize=8)
     return save_figure(fig, path)

@@ -14,6 +14,7 @@ import numpy as np
 
 from evopolctl.compare import group_runs, summarize
 from evopolctl.report import figures
+from evopolctl.report.summary import rewards_png
 from evopolctl.store.domain import Rollout, RunInfo
 from evopolctl.store.store import RolloutStore
 from evopolctl.tasks.user import ERROR_KEY
@@ -70,8 +71,7 @@ def generic_report(store: RolloutStore, run: RunInfo, out: Path, summary: dict) 
     if not rollouts:
         return entries, summary
     label = source.get("label", run.task)
-    figures.reward_figure(out / "rewards.png", rollouts, f"run {run.run_id} ({label}): reward per rollout")
-    entries.append(("rewards.png", "Reward per rollout and the number of knots"))
+    entries.append(rewards_png(out, run, rollouts, f"run {run.run_id} ({label})"))
     policy_figure(out / "policies.png", rollouts, bool(source.get("cyclic", False)), f"run {run.run_id}: all rollouts")
     entries.append(("policies.png", "The policy of every rollout, the best in red"))
     best = figures._best(rollouts)

@@ -13,7 +13,8 @@ from pathlib import Path
 
 import numpy as np
 
-from evopolctl.compare import DEFAULT_VARIANTS, group_runs, reward_matrix, summarize
+from evopolctl.compare import DEFAULT_VARIANTS, group_runs, headline_text, reward_matrix, summarize
+from evopolctl.headline import figure_of, headline_of
 from evopolctl.jsondoc import dumps
 from evopolctl.loop import experiment_of
 from evopolctl.report import figures
@@ -28,9 +29,12 @@ BUILT_IN = ("function", "obstacles", "walking")
 
 
 def run_summary(run: RunInfo, rollouts: list) -> dict:
-    """What every report's summary.json says of the run; ``rollouts`` are its told ones."""
+    """What every report's summary.json says of the run; ``rollouts`` are its told ones. It
+    leads with the best in the task's own units (:mod:`evopolctl.headline`), numbers as numbers."""
+    best = next((r for r in rollouts if r.index == run.best_rollout), None)
+    head = headline_of(run, best, rollouts[0] if rollouts else None)
     return {"run": run.run_id, "name": run.name, "task": run.task, "status": run.status.value,
-            "n_rollouts": run.n_rollouts, "best_reward": run.best_reward, "best_rollout": run.best_rollout,
+            "n_rollouts": run.n_rollouts, **head.doc(), "best_reward": run.best_reward, "best_rollout": run.best_rollout,
             "resolution": run.resolution, "seed": run.seed, "group": run.group, "tags": dict(run.tags), "note": run.note,
             "variant": run.config.get("variant"), "updated_at": run.updated_at.isoformat(),
             "n_aborted": run.n_rollouts - len(rollouts), "final_reward": rollouts[-1].reward if rollouts else None}
@@ -52,8 +56,7 @@ def build_report(store: RolloutStore, run: RunInfo, out: Path) -> dict:
     fig_rollouts, fig_convergence = PAPER_FIGURES.get(run.task, ("", ""))
     entries: list[tuple[str, str]] = []
     summary = run_summary(run, rollouts)
-    figures.reward_figure(out / "rewards.png", rollouts, f"run {run.run_id}: reward per rollout")
-    entries.append(("rewards.png", "Reward per rollout and the number of knots"))
+    entries.append(rewards_png(out, run, rollouts, f"run {run.run_id}"))
     obstacle_task = task if isinstance(task, ObstacleTask) else None
 
     group = run.config.get("group")
@@ -79,6 +82,15 @@ def build_report(store: RolloutStore, run: RunInfo, out: Path) -> dict:
     entries.insert(0, ("rollouts.png", f"{fig_rollouts}: all rollouts, the best in red"))
 
     return _finish(out, run, summary, entries)
+
+
+def rewards_png(out: Path, run: RunInfo, rollouts: list, label: str) -> tuple[str, str]:
+    """Draw ``rewards.png``: the task's own figure per rollout over the reward and the knots;
+    returns its entry (file, caption)."""
+    figure = figure_of(run)
+    shown = "reward" if figure.key is None else f"{figure.quantity} and reward"
+    figures.reward_figure(out / "rewards.png", rollouts, f"{label}: {shown} per rollout", figure)
+    return "rewards.png", f"{shown.capitalize()} per rollout, and the number of knots"
 
 
 def _finish(out: Path, run: RunInfo, summary: dict, entries: list[tuple[str, str]], sections: str = "") -> dict:
@@ -122,6 +134,12 @@ def headline_rows(summary: dict) -> list[tuple[str, str]]:
         return rows
     if "walking" in s:  # a walking run with nothing walked
         return rows + [("result", s["walking"])]
+    if s.get("headline_value") is not None and s["headline"] != "reward":
+        unit = f" {s['headline_unit']}" if s["headline_unit"] else ""
+        told = f"{s['headline_value']:.4g}{unit}, rollout {s['best_rollout']}"
+        if s["headline_initial"] is not None:
+            told += f" (the initial policy's {s['headline_initial']:.4g})"
+        rows.append((f"best {s['headline']}", told))
     if s["best_reward"] is not None:
         rows.append(("best reward", f"{s['best_reward']:.4g}, rollout {s['best_rollout']}"))
     if s["final_reward"] is not None:
@@ -129,6 +147,8 @@ def headline_rows(summary: dict) -> list[tuple[str, str]]:
     comparison = s.get("comparison", {})
     for v, e in comparison.items():
         goal = f", goal reached in {_pct(e['goal_share'])}" if "goal_share" in e else ""
+        if e.get("headline", "reward") != "reward":
+            rows.append((f"{e['headline']}, {v}", f"{headline_text(e)} over {_seeds(e['runs'])}"))
         rows.append((f"final reward, {v}", f"{e['final_mean']:.4g} +- {e['final_std']:.4g} over {_seeds(e['runs'])}{goal}"))
     if "fixed" in comparison and "evolving" in comparison:
         gain = comparison["evolving"]["final_mean"] - comparison["fixed"]["final_mean"]
@@ -142,9 +162,9 @@ def _walking(store: RolloutStore, run: RunInfo, experiment, out: Path) -> dict:
 
     rollouts = store.rollouts(run.run_id, told=True)
     summary = run_summary(run, rollouts)
-    figures.reward_figure(out / "rewards.png", rollouts, f"run {run.run_id}: reward per rollout")
+    drawn = rewards_png(out, run, rollouts, f"run {run.run_id}")
     entries, walking = walking_report(store, run, experiment.task, out)
-    entries.append(("rewards.png", "Reward per rollout and the number of knots"))
+    entries.append(drawn)
     summary.update(walking)
     summary["n_falls"] = sum(bool(r.metrics.get("fell")) for r in rollouts)
     study = run.config.get("study")

@@ -177,3 +177,161 @@ def test_default_group_adds_a_counter_for_a_taken_name_and_a_study_point_takes_i
             store.create_run(name=None, task="walking", config={"group": group}, config_hash="h", seed=0)
         assert default_group(store, experiment, study=False, now=now) == "walking-sim-2026-12-17-1714-2"
         assert default_group(store, experiment, study=True, now=now) == "walking-sim-study-2026-12-17-1714-2"
+
+
+# -- items 1 and 2: results lead with the task's own quantity, numbers as numbers -------------
+
+@pytest.mark.slow
+def test_walking_runs_list_and_show_lead_with_energy_in_j_per_cycle(walking_store):
+    db = str(walking_store / "runs" / "evopol.db")
+    docs = json.loads(cli("runs", "list", "--db", db, "--json").stdout)
+    with RolloutStore(db, create=False) as store:
+        for d in docs:
+            best = store.rollout(d["run_id"], d["best_rollout"])
+            assert (d["headline"], d["headline_unit"]) == ("energy", "J per cycle")
+            assert d["headline_value"] == best.energy and d["headline_initial"] == store.rollout(d["run_id"], 0).energy
+            assert d["saving"] == pytest.approx(1 - best.energy / d["headline_initial"])
+    table = cli("runs", "list", "--db", db).stdout.splitlines()
+    assert f"{docs[0]['headline_value']:.4g} J per cycle" in table[1]
+    shown = dict(line.split(None, 1) for line in cli("runs", "show", "1", "--db", db).stdout.splitlines() if " " in line)
+    assert shown["headline"].strip() == "energy" and shown["headline_unit"].strip() == "J per cycle"
+    assert list(shown).index("headline_value") < list(shown).index("best_reward")
+
+
+def test_compare_summary_overview_json_and_the_report_lead_with_the_tasks_figure(small_function, db, tmp_path):
+    done = cli("compare", str(small_function), "--seeds", "2", "--db", db)
+    doc = json.loads(cli("compare", str(small_function), "--seeds", "2", "--db", db, "--json",
+                         "--group", json.loads(cli("runs", "show", "1", "--db", db, "--json").stdout)["group"]).stdout)
+    for variant, v in doc["variants"].items():
+        with RolloutStore(db, create=False) as store:
+            sse = [store.rollout(r, store.get_run(r).best_rollout).metrics["sse"] for r in v["runs"]]
+        assert v["headline"] == "squared error" and v["headline_mean"] == pytest.approx(sum(sse) / len(sse))
+        line = next(line for line in done.stderr.splitlines() if line.startswith(variant))
+        assert line.split()[1:5] == ["best", "squared", "error", f"{v['headline_mean']:.4g}"], line
+        assert line.index("best squared error") < line.index("final reward")
+    cli("report", "--all", "--out", str(tmp_path / "all"), "--db", db)
+    overview = json.loads((tmp_path / "all" / "overview.json").read_text())
+    for run in overview["runs"]:
+        assert isinstance(run["headline_value"], float) and isinstance(run["best_reward"], float)
+        assert run["headline"] == "squared error" and run["headline_unit"] == "" and "best" not in run
+    group = overview["groups"][0]["variants"]["evolving"]
+    assert group["headline_mean"] == doc["variants"]["evolving"]["headline_mean"]
+    summary = json.loads((tmp_path / "all" / "3" / "summary.json").read_text())
+    assert summary["headline"] == "squared error" and isinstance(summary["headline_value"], float)
+    page = (tmp_path / "all" / "3" / "index.html").read_text()
+    assert f"<td>best squared error</td><td>{summary['headline_value']:.4g}, rollout" in page
+    assert page.index("best squared error") < page.index("best reward")
+    assert "Squared error and reward per rollout" in page
+
+
+@pytest.mark.slow
+def test_a_gymnasium_run_leads_with_its_return_and_a_python_task_with_the_metric_it_declares(tmp_path, db):
+    pytest.importorskip("gymnasium")
+    gym = tmp_path / "pendulum.toml"
+    gym.write_text((EXAMPLES / "gym-pendulum.toml").read_text().replace("n_iter = 100", "n_iter = 3")
+                   .replace("steps = 200", "steps = 20"))
+    learned = cli("learn", str(gym), "--db", db)
+    assert "best return" in learned.stderr, learned.stderr
+    doc = json.loads(cli("runs", "show", "pendulum-1", "--db", db, "--json").stdout)
+    with RolloutStore(db, create=False) as store:
+        best = store.rollout(doc["run_id"], doc["best_rollout"])
+    assert (doc["headline"], doc["headline_value"], doc["saving"]) == ("return", best.metrics["return"], None)
+    reach = tmp_path / "reach.toml"
+    reach.write_text((EXAMPLES / "reach-task" / "reach.toml").read_text()
+                     .replace('entry = "reach"', 'entry = "evopolctl_reach:make_task"').replace("n_iter = 30", "n_iter = 3")
+                     + '\n[task.headline]\nmetric = "distance"\nunit = "m"\n')
+    env = {"PYTHONPATH": str(EXAMPLES / "reach-task")}
+    learned = cli("learn", str(reach), "--db", db, env=env)
+    assert "best distance" in learned.stderr and " m at rollout" in learned.stderr, learned.stderr
+    doc = json.loads(cli("runs", "show", "reach-2", "--db", db, "--json").stdout)
+    with RolloutStore(db, create=False) as store:
+        best = store.rollout(doc["run_id"], doc["best_rollout"])
+        first = store.rollout(doc["run_id"], 0)
+    assert (doc["headline"], doc["headline_unit"], doc["headline_value"]) == ("distance", "m", best.metrics["distance"])
+    assert doc["saving"] == pytest.approx(1 - best.metrics["distance"] / first.metrics["distance"])
+    assert f"{best.metrics['distance']:.4g} m" in cli("runs", "list", "--db", db).stdout
+    # how results are shown is not what was learned: the file's headline may change, resume goes on
+    assert json.loads(cli("learn", str(reach), "--db", db, "--json", "--rollouts", "1", env=env).stdout)["status"] == "interrupted"
+    reach.write_text(reach.read_text().replace('unit = "m"', 'unit = "metres"'))
+    cli("resume", "reach-3", "--db", db, env=env)
+
+
+# -- item 4: sort and filter runs, on the command line and in Python --------------------------
+
+@pytest.fixture
+def study_store(run_cli, small_function, db):
+    """A study over learner.variance (2 points x fixed, evolving x 2 seeds) and a run of its own, tagged."""
+    code, _, err = run_cli("compare", str(small_function), "--seeds", "2", "--db", db, "--group", "var",
+                           "--sweep-param", "learner.variance=0.005,0.02")
+    assert code == 0, err
+    learn_json(run_cli, small_function, db, "--seed", "7")
+    run_cli("runs", "tag", "9", "robot=coman", "--db", db)
+    with RolloutStore(db, create=False) as store:
+        sse = {r.run_id: store.rollout(r.run_id, r.best_rollout).metrics["sse"] for r in store.list_runs()}
+    return db, sse
+
+
+def listed(run_cli, db, *args) -> list[dict]:
+    code, out, err = run_cli("runs", "list", "--db", db, "--json", *args)
+    assert code == 0, err
+    return json.loads(out)
+
+
+def test_runs_list_where_filters_on_metrics_settings_fields_and_tags(run_cli, study_store):
+    db, sse = study_store
+    cut = sorted(sse.values())[len(sse) // 2]
+    assert [d["run_id"] for d in listed(run_cli, db, "--where", f"sse < {cut}")] == [i for i in sse if sse[i] < cut]
+    assert [d["run_id"] for d in listed(run_cli, db, "--where", "learner.variance >= 0.02")] == [5, 6, 7, 8]
+    assert [d["run_id"] for d in listed(run_cli, db, "--where", "params.learner.variance = 0.005 and variant = evolving")] == [3, 4]
+    assert [d["run_id"] for d in listed(run_cli, db, "--where", "variant = 'fixed' and (seed = 1 or tags.robot = coman)")] == [2, 6]
+    assert [d["run_id"] for d in listed(run_cli, db, "--where", "tags.robot = coman or seed > 6")] == [9]
+    assert [d["run_id"] for d in listed(run_cli, db, "--where", f"headline < {cut} and status = finished")] == \
+        [i for i in sse if sse[i] < cut]
+    assert listed(run_cli, db, "--where", "metrics.sse < 0") == []
+    # the table and CSV take the same filter
+    code, out, _ = run_cli("runs", "list", "--db", db, "--where", "learner.variance >= 0.02", "--format", "csv")
+    assert code == 0 and len(out.splitlines()) == 5
+
+
+def test_runs_list_sort_orders_by_headline_best_first_or_any_key_asc_or_desc(run_cli, study_store):
+    db, sse = study_store
+    assert [d["run_id"] for d in listed(run_cli, db, "--sort", "headline")] == sorted(sse, key=lambda i: (sse[i], i))
+    assert [d["run_id"] for d in listed(run_cli, db, "--sort", "sse desc")] == sorted(sse, key=lambda i: (-sse[i], i))
+    by_seed = [d["seed"] for d in listed(run_cli, db, "--sort", "seed desc", "--where", "variant = fixed")]
+    assert by_seed == sorted(by_seed, reverse=True)
+    # a run without the key (the run of its own has no variant) comes last
+    assert [d["variant"] for d in listed(run_cli, db, "--sort", "variant")][-1] is None
+
+
+@pytest.mark.parametrize("where, token", [
+    ("sse < < 3", "'<'"), ("sse < 3 and", "the end"), ("sse 3", "'3'"), ("(sse < 3", "the end"),
+    ("sse < 3; rm -rf /", "'; rm -rf /'"), ("__import__('os') < 1", "got '('"), ("sse_typo < 1", "'sse_typo'"),
+    ("sse < 1 or", "the end"), ("3 < sse", "'3'"),
+])
+def test_a_bad_filter_is_exit_2_naming_the_offending_token(run_cli, study_store, where, token):
+    db, _ = study_store
+    code, out, err = run_cli("runs", "list", "--db", db, "--where", where)
+    assert code == 2 and out == "" and token in err and "--where" in err, err
+
+
+def test_a_bad_sort_is_exit_2_naming_it(run_cli, study_store):
+    db, _ = study_store
+    for sort, says in (("sse sideways", "asc or desc"), ("nope", "'nope'")):
+        code, _, err = run_cli("runs", "list", "--db", db, "--sort", sort)
+        assert code == 2 and says in err and "--sort" in err, err
+
+
+def test_search_runs_in_python_gives_the_cli_listing_as_dicts_or_a_dataframe(run_cli, study_store):
+    import evopolctl
+
+    db, sse = study_store
+    found = evopolctl.search_runs("learner.variance >= 0.02 and variant = evolving", db=db, sort="headline")
+    assert [d["run_id"] for d in found] == sorted([7, 8], key=lambda i: (sse[i], i))
+    cli_docs = listed(run_cli, db, "--where", "learner.variance >= 0.02 and variant = evolving", "--sort", "headline")
+    assert [(d["run_id"], d["headline_value"]) for d in found] == [(d["run_id"], d["headline_value"]) for d in cli_docs]
+    with pytest.raises(evopolctl.BadInput, match="'<'"):
+        evopolctl.search_runs("sse < <", db=db)
+    pandas = pytest.importorskip("pandas")
+    frame = evopolctl.search_runs("sse >= 0", db=db, sort="sse", as_frame=True)
+    assert isinstance(frame, pandas.DataFrame) and list(frame["run_id"]) == sorted(sse, key=lambda i: (sse[i], i))
+    assert frame["headline_value"].tolist() == sorted(sse.values())
