@@ -25,7 +25,7 @@ import numpy as np
 from evopolctl.config import Experiment
 from evopolctl.errors import BadInput
 from evopolctl.headline import Headline, headlines
-from evopolctl.loop import (BASELINES, SWEEP_POINTS, RolloutEvent, learn, setting_table, start_run,
+from evopolctl.loop import (BASELINES, SWEEP_POINTS, RolloutEvent, learn, planned_rollouts, setting_table, start_run,
                             variant_experiment, with_overrides)
 from evopolctl.store.domain import RolloutStatus, RunInfo, RunStatus
 from evopolctl.store.errors import DuplicateRunName, RunLeased
@@ -180,7 +180,8 @@ def run_comparison(store: RolloutStore, experiment: Experiment, *, seeds: int, s
                    on_rollout: Callable[[str, int, RolloutEvent], None] | None = None,
                    workers: int = 1, backend: Backend = Backend.LOCAL, address: str | None = None,
                    variants: tuple[str, ...] = DEFAULT_VARIANTS, sweep_points: int = SWEEP_POINTS,
-                   task: Task | None = None, sweep_params: list[SweepParam] | None = None) -> dict:
+                   task: Task | None = None, sweep_params: list[SweepParam] | None = None,
+                   on_plan: Callable[[int], None] | None = None) -> dict:
     """Learn every variant for seeds ``seed_base .. seed_base + seeds - 1``; return :func:`summarize`.
 
     With ``sweep_params`` it is a study: one comparison per combination of the swept values
@@ -193,7 +194,8 @@ def run_comparison(store: RolloutStore, experiment: Experiment, *, seeds: int, s
     worker they are learned here, one after another; with more, each run is learned by a
     worker, which streams its steps here to be committed (this process is the store's only
     writer: :func:`evopolctl.workers.learn_runs`). ``on_rollout(variant, seed, event)``
-    follows every stored rollout.
+    follows every stored rollout; ``on_plan(n)`` is told, before the first, how many rollouts
+    this call will run (those of the runs a continued group has finished not among them).
     ``sweep`` has one run (seed ``seed_base``) of ``sweep_points`` rollouts.
 
     A ``group`` that exists is continued: its finished runs are kept, its unfinished ones
@@ -225,6 +227,8 @@ def run_comparison(store: RolloutStore, experiment: Experiment, *, seeds: int, s
                 overrides=overrides or None, study=group if overrides else None):
             planned.append((variant, seed, run, point_task))
     todo = [(variant, seed, run, t) for variant, seed, run, t in planned if run.status is not RunStatus.FINISHED]
+    if on_plan is not None:  # the rollouts this call will run: what a progress bar counts to
+        on_plan(sum(planned_rollouts(run, t) - len(store.rollouts(run.run_id, told=True)) for _, _, run, t in todo))
     if workers == 1 and backend is Backend.LOCAL:
         for variant, seed, run, point_task in todo:
             callback = None if on_rollout is None else (lambda ev, v=variant, s=seed: on_rollout(v, s, ev))

@@ -237,6 +237,16 @@ def experiment_of(run: RunInfo) -> Experiment:
     return Experiment.model_validate(doc)
 
 
+def planned_rollouts(run: RunInfo, task: Task) -> int:
+    """The told rollouts ``run`` has once finished: its learner's budget; a sweep's constants
+    (its points, and the initial policy's constant first when it is not one of them)."""
+    experiment = experiment_of(run)
+    if run.config.get("variant") == "sweep":
+        sweep = baseline_learner("sweep", experiment, task, run.seed, run.config.get("sweep_points") or SWEEP_POINTS)
+        return sweep.n_rollouts
+    return experiment.learner.n_rollouts
+
+
 def start_run(store: RolloutStore, experiment: Experiment, *, seed: int | None = None, name: str | None = None,
               source: str | None = None, group: str | None = None, variant: str | None = None,
               sweep_points: int | None = None, task: Task | None = None,

@@ -105,9 +105,9 @@ def pool_options(workers: int, backend: Backend, address: str | None) -> list[st
 def _drive(store: RolloutStore, run, max_rollouts: int | None, db: str | None, as_json: bool,
            workers: int = 1, backend: Backend = Backend.LOCAL, address: str | None = None,
            task: Task | None = None, pause: Pause | None = None, robot: str | None = None) -> None:
-    n_total = loop.experiment_of(run).learner.n_rollouts
+    n_total = loop.planned_rollouts(run, task) if task is not None else loop.experiment_of(run).learner.n_rollouts
     told = len(store.rollouts(run.run_id, told=True))  # aborted attempts are not the learner's rollouts
-    total = min(n_total - told, max_rollouts or n_total)
+    total = min(n_total - told, max_rollouts or n_total)  # what this command runs
     next_index = [len(store.rollouts(run.run_id))]  # the store index of the rollout about to run
     if pause is not None:
         pause.where = lambda: f"run {run.run_id}, rollout {next_index[0]}"
@@ -247,6 +247,7 @@ def compare(
     group_name = group
     hint = compare_hint(file, group_name, seeds, seed_base, chosen, sweep_points, db, sweep_param,
                         pool_options(workers, backend, address))
+    # the bar's total is set when the runs are planned: a continued group has some done already
     with RolloutStore(db) as store, progress(n_points * sum(n * k for n, k in sizes.values()), kind) as bar:
         def tick(variant: str, seed: int, ev: loop.RolloutEvent) -> None:
             bar.advance(1, f"{variant} seed {seed}")
@@ -256,7 +257,8 @@ def compare(
                 doc = run_comparison(store, experiment, seeds=seeds, seed_base=seed_base,
                                      source=os.path.abspath(file), on_rollout=tick,
                                      workers=workers, backend=backend, address=address, variants=chosen,
-                                     sweep_points=sweep_points, group=group_name, sweep_params=swept)
+                                     sweep_points=sweep_points, group=group_name, sweep_params=swept,
+                                     on_plan=bar.set_total)
         except KeyboardInterrupt as exc:
             err.print(f"{stopped_by(exc)}: every finished rollout is stored; continue the comparison with:\n  {hint}",
                       highlight=False)

@@ -13,7 +13,8 @@ from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from datetime import timedelta
 
-from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn, TimeRemainingColumn
+from rich.progress import BarColumn, MofNCompleteColumn, Progress, ProgressColumn, Task, TextColumn, TimeElapsedColumn
+from rich.text import Text
 
 from evopolctl.commands.common import err
 from evopolctl.errors import BadInput
@@ -47,6 +48,10 @@ class Lines:
         self.done = 0
         self.start = self.last = time.monotonic()
 
+    def set_total(self, total: int) -> None:
+        """The rollouts the command will run, once it knows (a comparison plans its runs first)."""
+        self.total = total
+
     def advance(self, n: int = 1, info: str = "") -> None:
         self.done += n
         now = time.monotonic()
@@ -65,12 +70,25 @@ class Lines:
         return ", ".join(parts)
 
 
+class LeftColumn(ProgressColumn):
+    """The time left: the rollouts left at the rate measured since the start (rich's own
+    estimate weighs the last seconds only, and a slow start of workers makes it jump)."""
+
+    def render(self, task: Task) -> Text:
+        if not task.completed or task.total is None or task.elapsed is None:
+            return Text("-:--:--", style="progress.remaining")
+        return Text(clock(task.elapsed / task.completed * max(task.total - task.completed, 0)), style="progress.remaining")
+
+
 class Bar:
     """The rich progress bar with the same ``advance`` as :class:`Lines`."""
 
     def __init__(self, progress: Progress, status: Callable[[], str] | None):
         self.progress, self.status = progress, status
         self.task = progress.add_task("", total=None, info="")
+
+    def set_total(self, total: int) -> None:
+        self.progress.update(self.task, total=total)
 
     def advance(self, n: int = 1, info: str = "") -> None:
         text = ", ".join(p for p in (info, self.status() if self.status else "") if p)
@@ -121,7 +139,7 @@ def progress(total: int, description: str, status: Callable[[], str] | None = No
     # markup=False: a run name or reason in the text is shown as it is
     columns = [TextColumn("{task.description}", markup=False), BarColumn(), MofNCompleteColumn(),
                TextColumn("{task.fields[info]}", markup=False),
-               TimeElapsedColumn(), TimeRemainingColumn()]
+               TimeElapsedColumn(), LeftColumn()]
     with Progress(*columns, console=err, transient=False) as bar:
         shown = Bar(bar, status)
         bar.update(shown.task, total=total, description=description)

@@ -335,3 +335,41 @@ def test_search_runs_in_python_gives_the_cli_listing_as_dicts_or_a_dataframe(run
     frame = evopolctl.search_runs("sse >= 0", db=db, sort="sse", as_frame=True)
     assert isinstance(frame, pandas.DataFrame) and list(frame["run_id"]) == sorted(sse, key=lambda i: (sse[i], i))
     assert frame["headline_value"].tolist() == sorted(sse.values())
+
+
+# -- item 9: progress counts what this command runs ------------------------------------------
+
+def counts(stderr: str) -> list[tuple[int, int]]:
+    return [(int(a), int(b)) for a, b in re.findall(r": (\d+)/(\d+) rollouts", stderr)]
+
+
+def stored_rollouts(db) -> int:
+    with RolloutStore(db, create=False) as store:
+        return sum(r.n_rollouts for r in store.list_runs())
+
+
+def test_a_studys_progress_ends_at_its_total_with_swept_budgets_and_a_sweep_off_the_initial_constant(small_function, db):
+    done = cli("compare", str(small_function), "--seeds", "1", "--variants", "evolving,sweep", "--sweep-points", "4",
+               "--sweep-param", "learner.n_iter=3,6", "--db", db, env={"EVOPOL_PROGRESS_EVERY": "0"})
+    seen = counts(done.stderr)
+    assert seen[-1][0] == seen[-1][1] == stored_rollouts(db) == len(seen), done.stderr
+    assert {total for _, total in seen} == {stored_rollouts(db)}
+
+
+def test_a_continued_comparison_and_a_resumed_sweep_count_only_the_rollouts_they_run(small_function, db):
+    from evopolctl.config import load_experiment
+    from evopolctl.loop import start_run
+
+    env = {"EVOPOL_PROGRESS_EVERY": "0"}
+    cli("compare", str(small_function), "--seeds", "1", "--group", "G", "--db", db, env=env)
+    before = stored_rollouts(db)
+    done = cli("compare", str(small_function), "--seeds", "3", "--group", "G", "--db", db, env=env)
+    seen = counts(done.stderr)
+    assert seen[-1] == (stored_rollouts(db) - before, stored_rollouts(db) - before) == (2 * before, 2 * before), done.stderr
+    with RolloutStore(db) as store:  # a sweep run of 4 points, not started: resume runs it whole
+        run = start_run(store, load_experiment(small_function), seed=0, name="sw", source=str(small_function),
+                        variant="sweep", sweep_points=4)
+    done = cli("resume", "sw", "--db", db, env=env)
+    with RolloutStore(db, create=False) as store:
+        n = store.get_run(run.run_id).n_rollouts
+    assert n >= 4 and counts(done.stderr)[-1] == (n, n), done.stderr
