@@ -15,6 +15,7 @@ from evopolctl.commands.common import (
     DbOpt, FormatOpt, JsonOpt, err, output_format, print_json, print_listing, print_table, rollout_doc,
     writable,
 )
+from evopolctl.commands.completion import complete_group, complete_run
 from evopolctl.config import MAX_ROLLOUTS
 from evopolctl.errors import BadInput
 from evopolctl.export import ExportFormat, TraceFormat, export, export_traces
@@ -27,7 +28,7 @@ runs_app = typer.Typer(help="List, inspect, rename, tag, note and delete runs.",
 rollouts_app = typer.Typer(help="List and inspect the rollouts of a run, and write out their traces.",
                            no_args_is_help=True)
 
-RunArg = Annotated[str, typer.Argument(help="Run id or name.")]
+RunArg = Annotated[str, typer.Argument(help="Run id or name.", autocompletion=complete_run)]
 
 
 def _show(doc: dict, as_json: bool) -> None:
@@ -135,7 +136,7 @@ RUN_COLUMNS = (
 def runs_list(
     status: Annotated[list[RunStatus] | None, typer.Option(help="Only runs with this status (repeat for several).")] = None,
     task: Annotated[str | None, typer.Option(help="Only runs of this task: function, obstacles, walking.")] = None,
-    group: Annotated[str | None, typer.Option(help="Only the runs of this comparison group.")] = None,
+    group: Annotated[str | None, typer.Option(help="Only the runs of this comparison group.", autocompletion=complete_group)] = None,
     tag: Annotated[list[str] | None, typer.Option(help="Only runs tagged KEY=VALUE (repeat: all of them).")] = None,
     name: Annotated[str | None, typer.Option(help="Only runs whose name matches this shell pattern ('walk*').")] = None,
     since: Annotated[str | None, typer.Option(help="Only runs created since a date (2026-12-01), a time or an age (6h, 2d).")] = None,
@@ -166,7 +167,7 @@ def runs_show(run: RunArg, db: DbOpt = None, as_json: JsonOpt = False) -> None:
 
 @runs_app.command("delete")
 def runs_delete(
-    runs: Annotated[list[str], typer.Argument(help="Run ids or names.")],
+    runs: Annotated[list[str], typer.Argument(help="Run ids or names.", autocompletion=complete_run)],
     yes: Annotated[bool, typer.Option("--yes", help="Delete without asking.")] = False,
     db: DbOpt = None,
 ) -> None:

@@ -16,6 +16,7 @@ import typer
 from evopolctl import api, loop
 from evopolctl.commands.common import (DbOpt, JsonOpt, check_store_folder, err, print_json, resume_hint, say,
                                        with_db)
+from evopolctl.commands.completion import complete_group, complete_run
 from evopolctl.commands.progress import Pause, clock, every_s, progress
 from evopolctl.compare import (DEFAULT_VARIANTS, VARIANTS, default_group, headline_text, parse_sweep_param,
                                run_comparison, study_points)
@@ -180,7 +181,7 @@ def learn(
 
 
 def resume(
-    run: Annotated[str, typer.Argument(help="Run id or name.")],
+    run: Annotated[str, typer.Argument(help="Run id or name.", autocompletion=complete_run)],
     rollouts: RolloutsOpt = None,
     workers: WorkersOpt = 1,
     backend: BackendOpt = Backend.LOCAL,
@@ -216,7 +217,7 @@ def compare(
     variants: Annotated[str, typer.Option(help=f"Comma-separated variants among {', '.join(VARIANTS)}: cma = CMA-ES "
                                           "at knots_to knots, same budget; sweep = one run of constant policies.")] = ",".join(DEFAULT_VARIANTS),
     sweep_points: Annotated[int, typer.Option(min=2, max=MAX_SWEEP_POINTS, help="Constant values in [0, 1] the sweep variant tries.")] = 21,
-    group: Annotated[str | None, typer.Option(help="Comparison group to add the runs to [default: a new one]; with --sweep-param, the study's name.")] = None,
+    group: Annotated[str | None, typer.Option(help="Comparison group to add the runs to [default: a new one]; with --sweep-param, the study's name.", autocompletion=complete_group)] = None,
     sweep_param: Annotated[list[str] | None, typer.Option(
         "--sweep-param", help="PATH=V1,V2,...: repeat the comparison for each value of an experiment setting (sim. and gait. "
         "stand for the task's tables, e.g. sim.spring_stiffness=156,1000,5000); repeated: every combination. A study: "

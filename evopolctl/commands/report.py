@@ -8,12 +8,13 @@ from typing import Annotated
 import typer
 
 from evopolctl.commands.common import DbOpt, err, writable_dir
+from evopolctl.commands.completion import complete_run
 from evopolctl.errors import BadInput
 from evopolctl.store.store import RolloutStore
 
 
 def report(
-    run: Annotated[str | None, typer.Argument(help="Run id or name (not with --all).")] = None,
+    run: Annotated[str | None, typer.Argument(help="Run id or name (not with --all).", autocompletion=complete_run)] = None,
     every: Annotated[bool, typer.Option("--all", help="Every run and comparison group of the store: DIR/index.html, "
                                         "each run's report in DIR/RUN (redrawn when the run changed).")] = False,
     out_dir: Annotated[Path | None, typer.Option("--out", help="Folder for the figures [default: reports/RUN, or reports with --all].")] = None,

@@ -7,11 +7,13 @@ from typing import Annotated
 import typer
 
 from evopolctl.commands.common import DbOpt, JsonOpt, OutputFormat, err, print_json, print_listing
+from evopolctl.commands.completion import complete_study
 from evopolctl.store.store import RolloutStore
 
 
 def study(
-    name: Annotated[str | None, typer.Argument(help="The study (compare --sweep-param ... --group NAME) [default: list the studies].")] = None,
+    name: Annotated[str | None, typer.Argument(help="The study (compare --sweep-param ... --group NAME) [default: list the studies].",
+                                               autocompletion=complete_study)] = None,
     db: DbOpt = None,
     as_json: JsonOpt = False,
 ) -> None:

@@ -373,3 +373,30 @@ def test_a_continued_comparison_and_a_resumed_sweep_count_only_the_rollouts_they
     with RolloutStore(db, create=False) as store:
         n = store.get_run(run.run_id).n_rollouts
     assert n >= 4 and counts(done.stderr)[-1] == (n, n), done.stderr
+
+
+# -- item 14: completion from the store -------------------------------------------------------
+
+def bash_completion(words: str, env: dict | None = None) -> list[str]:
+    import subprocess
+    import sys
+
+    script = str(Path(sys.executable).with_name("evopolctl"))  # the console script, as the shell calls it
+    proc = subprocess.run([script], capture_output=True, text=True, timeout=120, env={
+        **os.environ, **(env or {}), "_EVOPOLCTL_COMPLETE": "complete_bash", "COMP_WORDS": words,
+        "COMP_CWORD": str(len(words.split()) - (0 if words.endswith(" ") else 1))})
+    assert proc.returncode == 0, proc.stderr
+    return proc.stdout.split()
+
+
+def test_tab_completes_run_ids_and_names_groups_and_studies_from_the_store(small_function, db):
+    cli("compare", str(small_function), "--seeds", "1", "--group", "grp", "--db", db)
+    cli("compare", str(small_function), "--seeds", "1", "--group", "stud", "--db", db, "--sweep-param", "learner.variance=0.01,0.02")
+    assert bash_completion(f"evopolctl runs show --db {db} grp-") == ["grp-fixed-s0", "grp-evolving-s0"]
+    assert bash_completion("evopolctl runs show ", env={"EVOPOL_DB": db})[:2] == ["1", "grp-fixed-s0"]
+    assert bash_completion(f"evopolctl resume --db {db} 1") == ["1"]
+    assert bash_completion(f"evopolctl report --db {db} stud:variance=0.02-e") == ["stud:variance=0.02-evolving-s0"]
+    assert bash_completion(f"evopolctl runs list --db {db} --group s") == ["stud:variance=0.01", "stud:variance=0.02"]
+    assert bash_completion(f"evopolctl study --db {db} ") == ["stud"]
+    # no store there: nothing to complete, and no error
+    assert bash_completion("evopolctl runs show --db /nonexistent/x.db ") == []
