@@ -400,3 +400,29 @@ def test_tab_completes_run_ids_and_names_groups_and_studies_from_the_store(small
     assert bash_completion(f"evopolctl study --db {db} ") == ["stud"]
     # no store there: nothing to complete, and no error
     assert bash_completion("evopolctl runs show --db /nonexistent/x.db ") == []
+
+
+def bar_frames(stderr: str) -> list[tuple[int, int, int]]:
+    """(done, total, seconds left) of every redraw of a rich bar that shows a time left."""
+    found = []
+    for frame in re.split(r"[\r\n]", plain(stderr)):
+        count, left = re.search(r" (\d+)/(\d+) ", frame), re.search(r"(\d+):(\d\d):(\d\d)\s*$", frame)
+        if count and left:
+            h, m, sec = map(int, left.groups())
+            found.append((int(count[1]), int(count[2]), 3600 * h + 60 * m + sec))
+    return found
+
+
+def test_the_bar_on_a_terminal_counts_to_what_runs_and_its_time_left_is_at_the_measured_rate(small_function, db):
+    import time
+
+    cli("compare", str(small_function), "--seeds", "1", "--group", "G", "--db", db)
+    before = stored_rollouts(db)
+    start = time.monotonic()
+    done = cli("compare", str(small_function), "--seeds", "2", "--group", "G", "--workers", "2", "--db", db,
+               env={"TTY_COMPATIBLE": "1", "COLUMNS": "250"})
+    wall = time.monotonic() - start
+    shown = bar_frames(done.stderr)
+    ran = stored_rollouts(db) - before
+    assert shown and shown[-1][:2] == (ran, ran), shown[-3:]
+    assert all(left <= wall + 1 for done_, total, left in shown if done_), shown  # never beyond the command's whole time
