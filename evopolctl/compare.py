@@ -17,13 +17,15 @@ import itertools
 import math
 import time
 import tomllib
+from datetime import datetime, timezone
 from typing import Any, Callable
 
 import numpy as np
 
 from evopolctl.config import Experiment
 from evopolctl.errors import BadInput
-from evopolctl.loop import (BASELINES, SWEEP_POINTS, RolloutEvent, learn, setting_table, start_run,
+from evopolctl.headline import Headline, headlines
+from evopolctl.loop import (BASELINES, SWEEP_POINTS, RolloutEvent, learn, planned_rollouts, setting_table, start_run,
                             variant_experiment, with_overrides)
 from evopolctl.store.domain import RolloutStatus, RunInfo, RunStatus
 from evopolctl.store.errors import DuplicateRunName, RunLeased
@@ -42,6 +44,20 @@ MAX_STUDY_POINTS = 1_000
 def run_name(group: str, variant: str, seed: int) -> str:
     """The name of a comparison's run: what finds it again when the comparison is continued."""
     return f"{group}-{variant}-s{seed}"
+
+
+def default_group(store: RolloutStore, experiment: Experiment, *, study: bool, now: datetime | None = None) -> str:
+    """The name of a new comparison group (or study) that is not given one: the experiment's
+    name (else its task), ``study`` for a study, and the UTC minute, ``walking-sim-2026-12-17-1714``;
+    ``-2``, ``-3`` ... where the store has a group (or a study's point group) of that name."""
+    moment = (now or datetime.now(timezone.utc)).strftime("%Y-%m-%d-%H%M")
+    stem = "-".join([experiment.name or experiment.task.kind, *(["study"] if study else []), moment])
+    taken = store.group_names()
+
+    def free(name: str) -> bool:
+        return name not in taken and not any(g.startswith(f"{name}:") for g in taken)
+
+    return next(c for c in itertools.chain([stem], (f"{stem}-{k}" for k in itertools.count(2))) if free(c))
 
 
 #: A setting swept by a study, and its values: ``("task.sim.spring_stiffness", [156.0, 1000.0])``.
@@ -164,7 +180,8 @@ def run_comparison(store: RolloutStore, experiment: Experiment, *, seeds: int, s
                    on_rollout: Callable[[str, int, RolloutEvent], None] | None = None,
                    workers: int = 1, backend: Backend = Backend.LOCAL, address: str | None = None,
                    variants: tuple[str, ...] = DEFAULT_VARIANTS, sweep_points: int = SWEEP_POINTS,
-                   task: Task | None = None, sweep_params: list[SweepParam] | None = None) -> dict:
+                   task: Task | None = None, sweep_params: list[SweepParam] | None = None,
+                   on_plan: Callable[[int], None] | None = None) -> dict:
     """Learn every variant for seeds ``seed_base .. seed_base + seeds - 1``; return :func:`summarize`.
 
     With ``sweep_params`` it is a study: one comparison per combination of the swept values
@@ -177,7 +194,8 @@ def run_comparison(store: RolloutStore, experiment: Experiment, *, seeds: int, s
     worker they are learned here, one after another; with more, each run is learned by a
     worker, which streams its steps here to be committed (this process is the store's only
     writer: :func:`evopolctl.workers.learn_runs`). ``on_rollout(variant, seed, event)``
-    follows every stored rollout.
+    follows every stored rollout; ``on_plan(n)`` is told, before the first, how many rollouts
+    this call will run (those of the runs a continued group has finished not among them).
     ``sweep`` has one run (seed ``seed_base``) of ``sweep_points`` rollouts.
 
     A ``group`` that exists is continued: its finished runs are kept, its unfinished ones
@@ -192,7 +210,7 @@ def run_comparison(store: RolloutStore, experiment: Experiment, *, seeds: int, s
         raise ValueError(f"unknown variants {unknown}; choose from {list(VARIANTS)}")
     if len(set(variants)) != len(variants):
         raise BadInput(f"--variants {','.join(variants)}: a variant is named twice")
-    group = group or f"{experiment.name or experiment.task.kind}-compare-{int(time.time() * 1000)}"
+    group = group or default_group(store, experiment, study=bool(sweep_params))
     # Everything that can refuse the comparison does so before any run is created.
     check_pool_args(workers, backend, address)
     points = study_points(sweep_params) if sweep_params else [{}]
@@ -209,6 +227,8 @@ def run_comparison(store: RolloutStore, experiment: Experiment, *, seeds: int, s
                 overrides=overrides or None, study=group if overrides else None):
             planned.append((variant, seed, run, point_task))
     todo = [(variant, seed, run, t) for variant, seed, run, t in planned if run.status is not RunStatus.FINISHED]
+    if on_plan is not None:  # the rollouts this call will run: what a progress bar counts to
+        on_plan(sum(planned_rollouts(run, t) - len(store.rollouts(run.run_id, told=True)) for _, _, run, t in todo))
     if workers == 1 and backend is Backend.LOCAL:
         for variant, seed, run, point_task in todo:
             callback = None if on_rollout is None else (lambda ev, v=variant, s=seed: on_rollout(v, s, ev))
@@ -249,7 +269,9 @@ def reward_matrix(store: RolloutStore, runs: list[RunInfo]) -> np.ndarray:
 
 
 def summarize(store: RolloutStore, group: str) -> dict:
-    """Per variant: final reward mean and std, per-rollout mean and std curves, goal share.
+    """Per variant: the best in the task's units over seeds (``headline_mean``, ``headline_std``,
+    ``headline``, ``headline_unit``), final reward mean and std, per-rollout mean and std
+    curves, goal share.
 
     Runs with no told rollout yet (planned, not started) are left out; a run's final reward
     is that of its last told rollout.
@@ -273,6 +295,7 @@ def summarize(store: RolloutStore, group: str) -> dict:
             "mean": np.nanmean(rewards, axis=0).tolist(),
             "std": np.nanstd(rewards, axis=0).tolist(),
         }
+        entry.update(_headline_stats(list(headlines(store, runs).values())))
         if all("reached_goal" in r.metrics for r in last):
             entry["goal_share"] = float(np.mean([r.metrics["reached_goal"] for r in last]))
         energies = [energy_summary(told[run.run_id]) for run in runs]
@@ -280,6 +303,23 @@ def summarize(store: RolloutStore, group: str) -> dict:
             entry.update(_energy_stats(energies))
         doc["variants"][variant] = entry
     return doc
+
+
+def _headline_stats(heads: list[Headline]) -> dict:
+    """Mean and population std over runs of each run's best in the task's units (what the
+    summary leads with), the quantity and its unit; the means are None where no run has one."""
+    values = [h.best for h in heads if h.best is not None]
+    return {"headline": heads[0].quantity, "headline_unit": heads[0].unit,
+            "headline_mean": float(np.mean(values)) if values else None,
+            "headline_std": float(np.std(values)) if values else None}
+
+
+def headline_text(entry: dict) -> str:
+    """``best energy 18.37 +- 0.21 J per cycle``: a summarised variant's lead (:func:`summarize`)."""
+    if entry.get("headline_mean") is None:
+        return f"best {entry['headline']}: none yet"
+    unit = f" {entry['headline_unit']}" if entry["headline_unit"] else ""
+    return f"best {entry['headline']} {entry['headline_mean']:.4g} +- {entry['headline_std']:.2g}{unit}"
 
 
 def walked(rollouts: list) -> list:

@@ -237,18 +237,29 @@ def experiment_of(run: RunInfo) -> Experiment:
     return Experiment.model_validate(doc)
 
 
+def planned_rollouts(run: RunInfo, task: Task) -> int:
+    """The told rollouts ``run`` has once finished: its learner's budget; a sweep's constants
+    (its points, and the initial policy's constant first when it is not one of them)."""
+    experiment = experiment_of(run)
+    if run.config.get("variant") == "sweep":
+        sweep = baseline_learner("sweep", experiment, task, run.seed, run.config.get("sweep_points") or SWEEP_POINTS)
+        return sweep.n_rollouts
+    return experiment.learner.n_rollouts
+
+
 def start_run(store: RolloutStore, experiment: Experiment, *, seed: int | None = None, name: str | None = None,
               source: str | None = None, group: str | None = None, variant: str | None = None,
               sweep_points: int | None = None, task: Task | None = None,
               overrides: Mapping[str, Any] | None = None, study: str | None = None) -> RunInfo:
     """Create a run in the store, ``pending`` (nothing is executed yet); ``task``, when built
     already, is the one the run learns (the source of a task of other code is stored).
-    ``experiment`` has its ``overrides`` applied already (:func:`with_overrides`)."""
+    ``experiment`` has its ``overrides`` applied already (:func:`with_overrides`). Without
+    ``name`` the run is named after the experiment (its ``name``, else its task) and its id."""
     seed = experiment.seed if seed is None else seed
     config = run_config(experiment, source=source, group=group, variant=variant, sweep_points=sweep_points, task=task,
                         overrides=overrides, study=study)
     return store.create_run(name=name, task=experiment.task.kind, config=config,
-                            config_hash=experiment.config_hash(), seed=seed)
+                            config_hash=experiment.config_hash(), seed=seed, name_prefix=experiment.name)
 
 
 def check_resumable(run: RunInfo) -> None:

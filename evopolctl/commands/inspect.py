@@ -13,30 +13,61 @@ from rich.text import Text
 
 from evopolctl.commands.common import (
     DbOpt, FormatOpt, JsonOpt, err, output_format, print_json, print_listing, print_table, rollout_doc,
-    run_doc, writable,
+    writable,
 )
+from evopolctl.commands.completion import complete_group, complete_run
 from evopolctl.config import MAX_ROLLOUTS
 from evopolctl.errors import BadInput
 from evopolctl.export import ExportFormat, TraceFormat, export, export_traces
+from evopolctl.jsondoc import dumps
+from evopolctl.search import parse, run_docs, search
 from evopolctl.store.domain import RunStatus
 from evopolctl.store.store import RolloutStore
 
-runs_app = typer.Typer(help="List, inspect, rename, tag and delete runs.", no_args_is_help=True)
+runs_app = typer.Typer(help="List, inspect, rename, tag, note and delete runs.", no_args_is_help=True)
 rollouts_app = typer.Typer(help="List and inspect the rollouts of a run, and write out their traces.",
                            no_args_is_help=True)
 
-RunArg = Annotated[str, typer.Argument(help="Run id or name.")]
+RunArg = Annotated[str, typer.Argument(help="Run id or name.", autocompletion=complete_run)]
 
 
 def _show(doc: dict, as_json: bool) -> None:
-    """One record: a JSON document, or a two-column table of its fields."""
+    """One record: a JSON document, or a two-column table of its fields, nested ones a row per
+    entry (``metrics.distance``, ``knots[1]``), never Python's repr of a dict or list."""
     if as_json:
         print_json(doc)
         return
     table = Table("field", "value", show_header=False)
     for k, v in doc.items():
-        table.add_row(k, Text("" if v is None else _tags_text(v) if k == "tags" else str(v)))
+        for field, text in _rows(k, v):
+            table.add_row(field, Text(text))
     print_table(table)
+
+
+def _rows(key: str, value) -> list[tuple[str, str]]:
+    """The table rows of one field: a mapping a row per key, a list of lists a row per list."""
+    if key == "tags":
+        return [(key, _tags_text(value))]
+    if isinstance(value, dict) and value:
+        return [row for k, v in value.items() for row in _rows(f"{key}.{k}", v)]
+    if isinstance(value, list) and value and all(isinstance(v, list) for v in value):
+        return [(f"{key}[{i}]", _text(v)) for i, v in enumerate(value)]
+    return [(key, _text(value))]
+
+
+def _text(value) -> str:
+    """A value as a person reads it: numbers to 6 digits, lists comma-separated, JSON for the rest."""
+    if value is None or value == [] or value == {}:
+        return ""
+    if isinstance(value, float):
+        return _fmt(value)
+    if isinstance(value, datetime):
+        return value.strftime("%Y-%m-%d %H:%M:%S %Z").strip()
+    if isinstance(value, list) and all(isinstance(v, (int, float, str)) for v in value):
+        return ", ".join(_text(v) for v in value)
+    if isinstance(value, (list, dict)):
+        return dumps(value)
+    return str(value)
 
 
 def _fmt(x: float | None, spec: str = ".6g") -> str:
@@ -79,12 +110,25 @@ def parse_since(text: str, now: datetime | None = None) -> datetime:
     return moment if moment.tzinfo else moment.replace(tzinfo=timezone.utc)
 
 
+def _point_text(point: dict) -> str:
+    """A study point's settings, by their last name: ``spring_stiffness=156``."""
+    return ",".join(f"{path.rsplit('.', 1)[-1]}={value}" for path, value in point.items())
+
+
+def _headline_text(d: dict) -> str:
+    value = d["headline_value"]
+    return "" if value is None else f"{value:.4g} {d['headline_unit']}".rstrip()
+
+
+#: runs list's columns; the third number says which give way first on a narrow terminal (group
+#: and point last: a comparison's run names them already, ``GROUP-VARIANT-sSEED``).
 RUN_COLUMNS = (
-    ("id", lambda d: d["run_id"]), ("name", lambda d: d["name"]), ("task", lambda d: d["task"]),
-    ("status", lambda d: d["status"]), ("rollouts", lambda d: d["n_rollouts"]),
-    ("best", lambda d: _fmt(d["best_reward"])), ("knots", lambda d: d["resolution"]),
-    ("seed", lambda d: d["seed"]), ("group", lambda d: d["group"]), ("tags", lambda d: _tags_text(d["tags"])),
-    ("created", lambda d: d["created_at"].strftime("%Y-%m-%d %H:%M")),
+    ("id", lambda d: d["run_id"], 0), ("name", lambda d: d["name"], 0), ("task", lambda d: d["task"], 5),
+    ("status", lambda d: d["status"], 0), ("variant", lambda d: d["variant"], 0), ("group", lambda d: d["group"], 1),
+    ("point", lambda d: _point_text(d["point"]), 1), ("best", _headline_text, 0),
+    ("reward", lambda d: _fmt(d["best_reward"], ".4g"), 4), ("rollouts", lambda d: d["n_rollouts"], 3),
+    ("knots", lambda d: d["resolution"], 7), ("seed", lambda d: d["seed"], 8),
+    ("tags", lambda d: _tags_text(d["tags"]), 2), ("created", lambda d: d["created_at"].strftime("%Y-%m-%d %H:%M"), 6),
 )
 
 
@@ -92,33 +136,38 @@ RUN_COLUMNS = (
 def runs_list(
     status: Annotated[list[RunStatus] | None, typer.Option(help="Only runs with this status (repeat for several).")] = None,
     task: Annotated[str | None, typer.Option(help="Only runs of this task: function, obstacles, walking.")] = None,
-    group: Annotated[str | None, typer.Option(help="Only the runs of this comparison group.")] = None,
+    group: Annotated[str | None, typer.Option(help="Only the runs of this comparison group.", autocompletion=complete_group)] = None,
     tag: Annotated[list[str] | None, typer.Option(help="Only runs tagged KEY=VALUE (repeat: all of them).")] = None,
     name: Annotated[str | None, typer.Option(help="Only runs whose name matches this shell pattern ('walk*').")] = None,
     since: Annotated[str | None, typer.Option(help="Only runs created since a date (2026-12-01), a time or an age (6h, 2d).")] = None,
+    where: Annotated[str | None, typer.Option(help="Only runs this filter admits: comparisons of metrics (of the best rollout), settings and fields joined by and/or, e.g. 'energy_per_cycle < 19 and sim.spring_stiffness >= 1000'.")] = None,
+    sort: Annotated[str | None, typer.Option(help="Order by a key (headline: best first; any metric, setting or field), optionally followed by asc or desc: 'energy_per_cycle desc'.")] = None,
     fmt: FormatOpt = None,
     db: DbOpt = None,
     as_json: JsonOpt = False,
 ) -> None:
-    """The runs in the store, oldest first, with their group and tags (filters combine)."""
+    """The runs in the store, oldest first (or --sort), with their variant, group and best in the task's units (filters combine)."""
     chosen = output_format(fmt, as_json)
     tags = _key_values(tag or [], "--tag")
     moment = None if since is None else parse_since(since)
+    if where is not None:
+        parse(where)  # a bad filter is refused before the store is read
     with RolloutStore(db, create=False) as store:
         runs = store.list_runs(status=status or (), task=task, group=group, tags=tags, name=name, since=moment)
-    print_listing([run_doc(r) for r in runs], RUN_COLUMNS, chosen)
+        docs = search(store, runs, where=where, sort=sort)
+    print_listing(docs, RUN_COLUMNS, chosen)
 
 
 @runs_app.command("show")
 def runs_show(run: RunArg, db: DbOpt = None, as_json: JsonOpt = False) -> None:
     """One run: status, progress, best rollout, resolution, group, tags, where it came from."""
     with RolloutStore(db, create=False) as store:
-        _show(run_doc(store.get_run(run)), as_json)
+        _show(run_docs(store, [store.get_run(run)])[0], as_json)
 
 
 @runs_app.command("delete")
 def runs_delete(
-    runs: Annotated[list[str], typer.Argument(help="Run ids or names.")],
+    runs: Annotated[list[str], typer.Argument(help="Run ids or names.", autocompletion=complete_run)],
     yes: Annotated[bool, typer.Option("--yes", help="Delete without asking.")] = False,
     db: DbOpt = None,
 ) -> None:
@@ -146,9 +195,9 @@ def runs_rename(run: RunArg, new: Annotated[str, typer.Argument(help="The new na
     with RolloutStore(db, create=False) as store:
         info = store.get_run(run)
         renamed = store.rename_run(info.run_id, new)
-    if as_json:
-        print_json(run_doc(renamed))
-    else:
+        if as_json:
+            print_json(run_docs(store, [renamed])[0])
+    if not as_json:
         err.print(f"run {renamed.run_id}: {info.name} -> {renamed.name}")
 
 
@@ -158,8 +207,19 @@ def runs_tag(run: RunArg, tags: Annotated[list[str], typer.Argument(help="KEY=VA
     """Set tags on a run (a key it has gets the new value)."""
     pairs = _key_values(tags, "tag")
     with RolloutStore(db, create=False) as store:
-        tagged = store.tag_run(store.get_run(run).run_id, pairs)
-    _tags_done(tagged, as_json)
+        _tags_done(store, store.tag_run(store.get_run(run).run_id, pairs), as_json)
+
+
+@runs_app.command("note")
+def runs_note(run: RunArg, text: Annotated[str, typer.Argument(help='The note (free text; "" removes it).')],
+              db: DbOpt = None, as_json: JsonOpt = False) -> None:
+    """Keep a free-text note with a run (it replaces the one it had), shown by runs show and the report."""
+    with RolloutStore(db, create=False) as store:
+        noted = store.note_run(store.get_run(run).run_id, text)
+        if as_json:
+            print_json(run_docs(store, [noted])[0])
+    if not as_json:
+        err.print(f"run {noted.run_id} ({noted.name}) note: {noted.note or 'none'}")
 
 
 @runs_app.command("untag")
@@ -167,13 +227,12 @@ def runs_untag(run: RunArg, keys: Annotated[list[str], typer.Argument(help="Keys
                db: DbOpt = None, as_json: JsonOpt = False) -> None:
     """Remove tags from a run."""
     with RolloutStore(db, create=False) as store:
-        untagged = store.untag_run(store.get_run(run).run_id, keys)
-    _tags_done(untagged, as_json)
+        _tags_done(store, store.untag_run(store.get_run(run).run_id, keys), as_json)
 
 
-def _tags_done(info, as_json: bool) -> None:
+def _tags_done(store: RolloutStore, info, as_json: bool) -> None:
     if as_json:
-        print_json(run_doc(info))
+        print_json(run_docs(store, [info])[0])
     else:
         err.print(f"run {info.run_id} ({info.name}) tags: {_tags_text(info.tags) or 'none'}")
 
@@ -236,15 +295,16 @@ def rollouts_traces(
 
 def export_cmd(
     run: RunArg,
-    fmt: Annotated[ExportFormat, typer.Option("--format", help="Table format.")] = ExportFormat.CSV,
+    fmt: Annotated[ExportFormat | None, typer.Option("--format", help="Table format [default: by --out's suffix, .csv or .parquet; else csv].")] = None,
     out_path: Annotated[Path, typer.Option("--out", help="File to write.")] = Path("rollouts.csv"),
     db: DbOpt = None,
 ) -> None:
     """Write a run's rollouts (one row each; knots and nested metrics as JSON, booleans
     true/false) to CSV or Parquet."""
+    chosen = ExportFormat.of(fmt, out_path)
     writable(out_path)
     with RolloutStore(db, create=False) as store:
-        n = export(store.rollouts(store.get_run(run).run_id), fmt, out_path)
+        n = export(store.rollouts(store.get_run(run).run_id), chosen, out_path)
     err.print(f"wrote {n} rollouts to {out_path}")
 
 

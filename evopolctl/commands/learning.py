@@ -14,14 +14,17 @@ from typing import Annotated
 import typer
 
 from evopolctl import api, loop
-from evopolctl.commands.common import (DbOpt, JsonOpt, check_store_folder, err, print_json, resume_hint, run_doc, say,
+from evopolctl.commands.common import (DbOpt, JsonOpt, check_store_folder, err, print_json, resume_hint, say,
                                        with_db)
+from evopolctl.commands.completion import complete_group, complete_run
 from evopolctl.commands.progress import Pause, clock, every_s, progress
-from evopolctl.compare import DEFAULT_VARIANTS, VARIANTS, parse_sweep_param, run_comparison, study_points
+from evopolctl.compare import (DEFAULT_VARIANTS, VARIANTS, default_group, headline_text, parse_sweep_param,
+                               run_comparison, study_points)
 from evopolctl.config import MAX_SEED, MAX_SEEDS, MAX_SWEEP_POINTS, load_experiment
 from evopolctl.errors import BadInput, Terminated, interrupt_exit_code
 from evopolctl.extras import check_before_runs
 from evopolctl.headline import headline
+from evopolctl.search import run_docs
 from evopolctl.store.domain import RunStatus
 from evopolctl.store.store import RolloutStore
 from evopolctl.tasks import Task, make_task
@@ -103,9 +106,9 @@ def pool_options(workers: int, backend: Backend, address: str | None) -> list[st
 def _drive(store: RolloutStore, run, max_rollouts: int | None, db: str | None, as_json: bool,
            workers: int = 1, backend: Backend = Backend.LOCAL, address: str | None = None,
            task: Task | None = None, pause: Pause | None = None, robot: str | None = None) -> None:
-    n_total = loop.experiment_of(run).learner.n_rollouts
+    n_total = loop.planned_rollouts(run, task) if task is not None else loop.experiment_of(run).learner.n_rollouts
     told = len(store.rollouts(run.run_id, told=True))  # aborted attempts are not the learner's rollouts
-    total = min(n_total - told, max_rollouts or n_total)
+    total = min(n_total - told, max_rollouts or n_total)  # what this command runs
     next_index = [len(store.rollouts(run.run_id))]  # the store index of the rollout about to run
     if pause is not None:
         pause.where = lambda: f"run {run.run_id}, rollout {next_index[0]}"
@@ -134,7 +137,7 @@ def _drive(store: RolloutStore, run, max_rollouts: int | None, db: str | None, a
             f"when the fault is cleared, resume with:\n  {resume_hint(run.run_id, db, again)}")
         raise typer.Exit(1)
     if as_json:
-        print_json(run_doc(finished))
+        print_json(run_docs(store, [finished])[0])
     print_summary(store, finished, db, time.monotonic() - started, again)
 
 
@@ -178,7 +181,7 @@ def learn(
 
 
 def resume(
-    run: Annotated[str, typer.Argument(help="Run id or name.")],
+    run: Annotated[str, typer.Argument(help="Run id or name.", autocompletion=complete_run)],
     rollouts: RolloutsOpt = None,
     workers: WorkersOpt = 1,
     backend: BackendOpt = Backend.LOCAL,
@@ -214,7 +217,7 @@ def compare(
     variants: Annotated[str, typer.Option(help=f"Comma-separated variants among {', '.join(VARIANTS)}: cma = CMA-ES "
                                           "at knots_to knots, same budget; sweep = one run of constant policies.")] = ",".join(DEFAULT_VARIANTS),
     sweep_points: Annotated[int, typer.Option(min=2, max=MAX_SWEEP_POINTS, help="Constant values in [0, 1] the sweep variant tries.")] = 21,
-    group: Annotated[str | None, typer.Option(help="Comparison group to add the runs to [default: a new one]; with --sweep-param, the study's name.")] = None,
+    group: Annotated[str | None, typer.Option(help="Comparison group to add the runs to [default: a new one]; with --sweep-param, the study's name.", autocompletion=complete_group)] = None,
     sweep_param: Annotated[list[str] | None, typer.Option(
         "--sweep-param", help="PATH=V1,V2,...: repeat the comparison for each value of an experiment setting (sim. and gait. "
         "stand for the task's tables, e.g. sim.spring_stiffness=156,1000,5000); repeated: every combination. A study: "
@@ -233,15 +236,19 @@ def compare(
     check_before_runs(variants=chosen, backend=backend)
     check_store_folder(db)
     kind = "study" if swept else "compare"
-    group_name = group or f"{experiment.name or experiment.task.kind}-{kind}-{int(time.time() * 1000)}"
     per_run = experiment.learner.n_rollouts
     sizes = {v: (sweep_points, 1) if v == "sweep" else (per_run, seeds) for v in chosen}
     n_points = len(study_points(swept)) if swept else 1
     n_runs = n_points * sum(k for _, k in sizes.values())
     check_pool_args(workers, backend, address)
     workers = useful_workers(workers, n_runs, "run", f"the comparison has {n_runs}")
+    if group is None:  # named before any work: the interrupt hint repeats it
+        with RolloutStore(db) as store:
+            group = default_group(store, experiment, study=bool(swept))
+    group_name = group
     hint = compare_hint(file, group_name, seeds, seed_base, chosen, sweep_points, db, sweep_param,
                         pool_options(workers, backend, address))
+    # the bar's total is set when the runs are planned: a continued group has some done already
     with RolloutStore(db) as store, progress(n_points * sum(n * k for n, k in sizes.values()), kind) as bar:
         def tick(variant: str, seed: int, ev: loop.RolloutEvent) -> None:
             bar.advance(1, f"{variant} seed {seed}")
@@ -251,7 +258,8 @@ def compare(
                 doc = run_comparison(store, experiment, seeds=seeds, seed_base=seed_base,
                                      source=os.path.abspath(file), on_rollout=tick,
                                      workers=workers, backend=backend, address=address, variants=chosen,
-                                     sweep_points=sweep_points, group=group_name, sweep_params=swept)
+                                     sweep_points=sweep_points, group=group_name, sweep_params=swept,
+                                     on_plan=bar.set_total)
         except KeyboardInterrupt as exc:
             err.print(f"{stopped_by(exc)}: every finished rollout is stored; continue the comparison with:\n  {hint}",
                       highlight=False)
@@ -270,8 +278,8 @@ def compare(
         goal = f", goal reached in {100 * v['goal_share']:.0f} %" if "goal_share" in v else ""
         saving = (f", energy saving {100 * v['saving_mean']:.1f} +- {100 * v['saving_std']:.1f} %"
                   if "saving_mean" in v else "")
-        err.print(f"{variant:9s} final reward {v['final_mean']:.4g} +- {v['final_std']:.4g} "
-                  f"over {len(v['runs'])} seeds (knots {v['final_resolution']}){goal}{saving}")
+        err.print(f"{variant:9s} {headline_text(v)} over {len(v['runs'])} seeds, final reward {v['final_mean']:.4g} "
+                  f"+- {v['final_std']:.4g} (knots {v['final_resolution']}){goal}{saving}")
     shown = (doc["variants"].get("evolving") or next(iter(doc["variants"].values()), {"runs": []}))["runs"]
     err.print(f"group {doc['group']}: the report of any of its runs draws the comparison"
               + (f"\nnext: {with_db(f'evopolctl report {shown[0]}', db)}" if shown else ""))

@@ -8,6 +8,7 @@ one transaction each, and SQLAlchemy's errors leave it as the project's exceptio
 from __future__ import annotations
 
 import fnmatch
+import itertools
 import math
 import operator
 import os
@@ -205,7 +206,8 @@ class RolloutStore:
     # -- runs ----------------------------------------------------------------------------
 
     def create_run(
-        self, *, name: str | None, task: str, config: dict, config_hash: str, seed: int
+        self, *, name: str | None, task: str, config: dict, config_hash: str, seed: int,
+        name_prefix: str | None = None,
     ) -> RunInfo:
         """Create a run with status ``pending`` and no rollouts.
 
@@ -213,7 +215,10 @@ class RolloutStore:
         ----------
         name
             Unique, not all digits (those are run ids); None names the run
-            ``f"{task}-{run_id}"``.
+            ``f"{name_prefix}-{run_id}"`` (the prefix defaults to ``task``), with a further
+            ``-2``, ``-3`` ... where another run has taken that name (by ``runs rename``).
+        name_prefix
+            What a default name starts with: the experiment's name, when it has one.
         config
             The experiment's configuration, stored as JSON.
 
@@ -251,13 +256,19 @@ class RolloutStore:
             try:
                 run_id = s.execute(insert(RunModel).returning(RunModel.id), row).scalar_one()
                 if name is None:
-                    name = f"{task}-{run_id}"
+                    name = self._free_name(s, f"{name_prefix or task}-{run_id}")
                     s.execute(update(RunModel).where(RunModel.id == run_id).values(name=name))
             except IntegrityError:
                 raise DuplicateRunName(
                     f"a run named {name!r} exists in {self.location}; choose another name"
                 ) from None
             return self._run_info(s, self._run_row(s, run_id))
+
+    @staticmethod
+    def _free_name(s: Session, name: str) -> str:
+        """``name``, or ``name-2``, ``name-3`` ... the first no run has."""
+        taken = set(s.scalars(select(RunModel.name).where(RunModel.name.startswith(name, autoescape=True))))
+        return next(c for c in itertools.chain([name], (f"{name}-{k}" for k in itertools.count(2))) if c not in taken)
 
     def get_run(self, ref: int | str) -> RunInfo:
         """A run by id (an int or a digit string) or by name.
@@ -321,6 +332,11 @@ class RolloutStore:
         # the status a reader sees depends on the lease, so it is filtered after reading
         return [run for run in runs if not wanted or run.status in wanted]
 
+    def group_names(self) -> set[str]:
+        """The comparison groups that have runs in the store (a study's: one per point)."""
+        with self._session() as s:
+            return set(s.scalars(select(RunModel.group_name).where(RunModel.group_name.is_not(None)).distinct()))
+
     def rename_run(self, run_id: int, name: str) -> RunInfo:
         """Give a run another name; its id, rollouts and everything else stay.
 
@@ -361,6 +377,22 @@ class RolloutStore:
                                                     RunTagModel.key.in_(list(checked))))
                 s.execute(insert(RunTagModel), [{"run_id": run_id, "key": k, "value": v}
                                                 for k, v in checked.items()])
+            return self._run_info(s, row)
+
+    def note_run(self, run_id: int, note: str | None) -> RunInfo:
+        """Set a run's free-text note (it replaces the one it had); None or ``""`` removes it.
+
+        Raises
+        ------
+        StoreInputError
+            More than 10000 characters, or a control character other than a newline or a tab.
+        """
+        if note:
+            printable("note", note.replace("\n", " ").replace("\t", " "), MAX_NOTE_CHARS)
+        with self._session(write=True) as s:
+            row = self._run_row(s, run_id)
+            s.execute(update(RunModel).where(RunModel.id == run_id).values(note=note or None, updated_at=_now()))
+            s.refresh(row)
             return self._run_info(s, row)
 
     def untag_run(self, run_id: int, keys: Sequence[str]) -> RunInfo:
@@ -654,6 +686,19 @@ class RolloutStore:
                 raise self._rollout_not_found(s, run_id, index)
             return found[0]
 
+    def rollouts_at(self, wanted: Sequence[tuple[int, int]]) -> dict[tuple[int, int], Rollout]:
+        """The rollouts at these ``(run_id, index)`` places, by place; a place with none is left out."""
+        pairs = sorted(set(wanted))
+        found: dict[tuple[int, int], Rollout] = {}
+        with self._session() as s:
+            for start in range(0, len(pairs), 250):  # a database limits the parameters of one statement
+                chunk = pairs[start:start + 250]
+                query = select(RolloutModel).where(or_(*(
+                    (RolloutModel.run_id == run_id) & (RolloutModel.idx == index) for run_id, index in chunk)))
+                for rollout in self._with_trace_names(s, query):
+                    found[(rollout.run_id, rollout.index)] = rollout
+        return found
+
     def _with_trace_names(self, s: Session, query: Select) -> list[Rollout]:
         rows = s.scalars(query).all()
         names: dict[int, list[str]] = {row.id: [] for row in rows}
@@ -940,6 +985,8 @@ def _same(column, value):
 
 #: Most characters of a run's or a group's name (the columns' length).
 MAX_NAME_CHARS = 200
+#: Characters of a run's note (runs note) at most.
+MAX_NOTE_CHARS = 10_000
 
 
 def printable(what: str, text: str, limit: int) -> str:
@@ -983,7 +1030,7 @@ def _run_info(row: RunModel, tags: Mapping[str, str]) -> RunInfo:
         code_version=row.code_version, host=row.host, created_at=_utc(row.created_at),
         updated_at=_utc(row.updated_at), n_rollouts=row.n_rollouts,
         best_reward=row.best_reward, best_rollout=row.best_rollout, resolution=row.resolution,
-        group=row.group_name, tags=dict(tags),
+        group=row.group_name, tags=dict(tags), note=row.note,
     )
 
 
