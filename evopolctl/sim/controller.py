@@ -41,7 +41,7 @@ import functools
 import math
 import os
 import threading
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
@@ -52,7 +52,7 @@ import numpy as np
 from evopolctl.coman import DRIVE, GRAVITY, Side, coulomb_friction
 from evopolctl.gait.body import whole_body_com
 from evopolctl.sim import mjcf
-from evopolctl.sim.feedforward import InverseDynamics
+from evopolctl.sim.feedforward import DriveReference, InverseDynamics
 from evopolctl.sim.model import ComanModel, index_model
 
 if TYPE_CHECKING:
@@ -97,9 +97,11 @@ class ComanReferences:
 
     Attributes
     ----------
-    ctrl : ndarray, shape (n, nu)
-        dcmotor inputs of every step before feedback: rotor angle and speed of the link
-        reference, the nominal model's torque (interpolated), rotor space.
+    controls : callable
+        ``controls(start, stop)``: the dcmotor inputs of those steps before feedback, shape
+        (stop - start, nu): rotor angle and speed of the link reference, the nominal model's
+        torque (interpolated), rotor space. Its inverse dynamics is computed a range at a time,
+        so a rollout computes a chunk's while the one before is simulated.
     tick : int
         Simulation steps per controller period.
     com_rel, com_rel_rate : ndarray, shape (m, 3)
@@ -109,19 +111,20 @@ class ComanReferences:
         Planned (left, right) share of the load.
     omega : ndarray, shape (m,)
         sqrt(g / h) of the planned CoM height h above the supporting soles, 1/s.
-    deflection : ndarray, shape (n, 4)
-        The spring deflections the nominal model predicts, rad (for the rollout's metrics).
+    deflection : callable
+        ``deflection(k)``: the spring deflections the nominal model predicts for the first k
+        steps, rad, shape (k, 4) (for the rollout's metrics).
     qpos0 : ndarray, shape (nq,)
         The initial configuration, the springs loaded as the nominal model predicts.
     """
 
-    ctrl: np.ndarray
+    controls: Callable[[int, int], np.ndarray]
     tick: int
     com_rel: np.ndarray
     com_rel_rate: np.ndarray
     shares: np.ndarray
     omega: np.ndarray
-    deflection: np.ndarray
+    deflection: Callable[[int], np.ndarray]
     qpos0: np.ndarray
 
 
@@ -149,26 +152,33 @@ def coman_references(cm: ComanModel, waist: np.ndarray, links: np.ndarray, conta
     tick = steps_per_period(params, dt)
     rows = np.arange(0, n, tick)
     ff = InverseDynamics(nominal, waist[rows], links[rows], contact[rows], zmp[rows], tick * dt)
-    ref = ff.reference(0, rows.size)
     t, t_tick = np.arange(n) * dt, rows * dt
 
-    def on_steps(x: np.ndarray) -> np.ndarray:
-        return np.column_stack([np.interp(t, t_tick, c) for c in x.T])
+    def on_steps(start: int, stop: int, x: Callable[[DriveReference], np.ndarray]) -> np.ndarray:
+        # the rows that bracket every step of [start, stop): np.interp of each step reads only
+        # those two, so any range gives what the whole motion does, to the bit
+        lo, hi = start // tick, min(rows.size, -(-stop // tick) + 1)
+        y = x(ff.reference(lo, hi))
+        return np.column_stack([np.interp(t[start:stop], t_tick[lo:hi], c) for c in y.T])
 
     n_gear = DRIVE.gear_ratio
     ctrl = np.zeros((n, cm.model.nu))
     ctrl[:, cm.ctrl_pos] = n_gear * links
     ctrl[:, cm.ctrl_vel] = n_gear * np.gradient(links, dt, axis=0)
-    if params.torque_feedforward:
-        ctrl[:, cm.ctrl_ff] = on_steps(ref.motor_torque) / n_gear
+
+    def controls(start: int, stop: int) -> np.ndarray:
+        if params.torque_feedforward:
+            ctrl[start:stop, cm.ctrl_ff] = on_steps(start, stop, lambda ref: ref.motor_torque) / n_gear
+        return ctrl[start:stop]
+
     # the plan's whole-body CoM (the nominal model's: it scales the masses alike, so the plant's)
     com = whole_body_com(params.body(), waist[rows], links[rows, :6], links[rows, 6:])
     support = np.einsum("mk,mkj->mj", ff.shares, ff.soles)
     com_rel = com - support
     return ComanReferences(
-        ctrl=ctrl, tick=tick, com_rel=com_rel, com_rel_rate=np.gradient(com_rel, tick * dt, axis=0),
+        controls=controls, tick=tick, com_rel=com_rel, com_rel_rate=np.gradient(com_rel, tick * dt, axis=0),
         shares=ff.shares, omega=np.sqrt(GRAVITY / np.maximum(com_rel[:, 2], MIN_PENDULUM_HEIGHT)),
-        deflection=on_steps(ref.deflection), qpos0=ref.qpos[0])
+        deflection=lambda k: on_steps(0, k, lambda ref: ref.deflection), qpos0=ff.reference(0, 1).qpos[0])
 
 
 class Stabilizer:

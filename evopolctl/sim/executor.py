@@ -233,7 +233,7 @@ def simulate_chunks(
         m = cm.model
     data = mujoco.MjData(m)
     if isinstance(ctrl, ComanReferences):
-        controls = lambda start, stop: ctrl.ctrl[start:stop]  # noqa: E731
+        controls = ctrl.controls
     else:
         controls = ctrl if callable(ctrl) else lambda start, stop: ctrl[start:stop]
     chunks = _rollout_chunks(cm, data, state0, controls, bounds, closed_loop(cm, data, ctrl, params))
@@ -330,7 +330,7 @@ def prepare(cm: ComanModel, waist: np.ndarray, joints: np.ndarray, contact: np.n
     """
     if params.controller is Controller.COMAN:
         refs = coman_references(cm, waist, joints, contact, zmp, params)
-        return Drive(refs, initial_state(cm, refs.qpos0), lambda k: refs.deflection[:k])
+        return Drive(refs, initial_state(cm, refs.qpos0), refs.deflection)
     ff = InverseDynamics(cm, waist, joints, contact, zmp, cm.timestep)
     return Drive(lambda start, stop: drive_controls(cm, ff.reference(start, stop), params),
                  initial_state(cm, ff.reference(0, 1).qpos[0]), lambda k: ff.reference(0, k).deflection)

@@ -182,9 +182,9 @@ def resonance(
         i = standing_sample(pattern)
         drive = prepare(cm, np.repeat(pattern.waist[i:i + 1], n, axis=0), np.repeat(pattern.joints[i:i + 1], n, axis=0),
                         np.ones((n, 2), dtype=bool), np.repeat(pattern.zmp_ref[i:i + 1], n, axis=0), p)
-        ctrl = drive.inputs.ctrl.copy()
+        ctrl = drive.inputs.controls(0, n).copy()
         ctrl[sweep, cm.ctrl_shaker] = shake
-        inputs, state0 = dataclasses.replace(drive.inputs, ctrl=ctrl), drive.state0
+        inputs, state0 = dataclasses.replace(drive.inputs, controls=lambda start, stop: ctrl[start:stop]), drive.state0
     else:
         ctrl = np.tile(stand.ctrl, (n, 1))
         ctrl[sweep, cm.ctrl_shaker] = shake
