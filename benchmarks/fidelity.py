@@ -15,14 +15,12 @@ merged into benchmarks/results.json under "fidelity" with every run's figures.
 
 from __future__ import annotations
 
-import argparse
-
 import numpy as np
 
 from bench_learning import merge_results
+from study_points import label, learned_points, study_parser
 
 from evopolctl.store import RolloutStore
-from evopolctl.study import summarize_study
 
 #: The springs of Fig. 16 and 17, as named in the rollouts' ``max_deflection_by_joint_deg``.
 FIGURES = {"r_knee": "Fig. 16", "r_ankle_pitch": "Fig. 17"}
@@ -52,24 +50,18 @@ def spread(values: list[float], scale: float = 1.0, digits: int = 2) -> str:
 
 
 def main() -> None:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("study")
-    ap.add_argument("--db", required=True, help="the study's store (SQLAlchemy URL or SQLite path)")
-    ap.add_argument("--variant", default="evolving", help="the learned variant")
-    args = ap.parse_args()
+    args = study_parser(__doc__).parse_args()
     points = []
     with RolloutStore(args.db, create=False) as store:
-        for point in summarize_study(store, args.study)["points"]:
-            seeds = point["variants"].get(args.variant, {}).get("per_seed", [])
+        for point, seeds in learned_points(store, args.study, args.variant):
             runs = [{"run": s["run"], "seed": s["seed"], "initial": rollout_figures(store, s["run"], 0),
                      "learned": rollout_figures(store, s["run"], s["best_rollout"])} for s in seeds]
-            if runs:
-                points.append({"overrides": point["overrides"], "runs": runs})
+            points.append({"overrides": point["overrides"], "runs": runs})
     print("| point | gait | right knee min / max, deg (Fig. 16) | right ankle min / max, deg (Fig. 17) "
           "| largest share of the stop | ZMP inside, planned footholds / measured feet (Fig. 15) |")
     print("| --- | --- | --- | --- | --- | --- |")
     for point in points:
-        name = ", ".join(f"{k.rsplit('.', 1)[-1]}={v}" for k, v in point["overrides"].items())
+        name = label(point["overrides"])
         for gait in ("initial", "learned"):
             rows = [r[gait] for r in point["runs"]]
             cells = [" / ".join(spread([r[j][k] for r in rows]) for k in ("min_deg", "max_deg")) for j in FIGURES]

@@ -14,37 +14,23 @@ under "policy_swap" with every rollout's figure.
 
 from __future__ import annotations
 
-import argparse
-
 import numpy as np
 
 from bench_learning import merge_results
+from study_points import label, learned_points, study_parser
 
 from evopolctl.loop import experiment_of
 from evopolctl.policy import SplinePolicy
 from evopolctl.store import RolloutStore
-from evopolctl.study import summarize_study
 from evopolctl.tasks import make_task
 
 
-def label(overrides: dict) -> str:
-    return ", ".join(f"{k.rsplit('.', 1)[-1]}={v}" for k, v in overrides.items())
-
-
 def main() -> None:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("study")
-    ap.add_argument("--db", required=True, help="the study's store (SQLAlchemy URL or SQLite path)")
-    ap.add_argument("--variant", default="evolving", help="the learned variant whose gaits are swapped")
-    args = ap.parse_args()
+    args = study_parser(__doc__).parse_args()
     with RolloutStore(args.db, create=False) as store:
-        points = summarize_study(store, args.study)["points"]
         robots, gaits = [], []
-        for point in points:
-            seeds = point["variants"].get(args.variant, {}).get("per_seed", [])
-            run = store.get_run(seeds[0]["run"]) if seeds else None
-            if run is None:
-                continue
+        for point, seeds in learned_points(store, args.study, args.variant):
+            run = store.get_run(seeds[0]["run"])
             robots.append((label(point["overrides"]), make_task(experiment_of(run)),
                            point["best_constant"]["reward"]["energy"] if point["best_constant"] else None))
             gaits.append([(s["seed"], next(r for r in store.rollouts(s["run"]) if r.index == s["best_rollout"]).knots)

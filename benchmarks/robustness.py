@@ -13,33 +13,25 @@ benchmarks/results.json under "robustness" with every rollout's outcome.
 
 from __future__ import annotations
 
-import argparse
-
 import numpy as np
 
 from bench_learning import merge_results
+from study_points import label, learned_points, study_parser
 
 from evopolctl.compare import parse_sweep_param
 from evopolctl.loop import experiment_of, with_overrides
 from evopolctl.policy import SplinePolicy
 from evopolctl.store import RolloutStore
-from evopolctl.study import summarize_study
 from evopolctl.tasks import make_task
 
 
 def main() -> None:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("study")
-    ap.add_argument("--db", required=True, help="the study's store (SQLAlchemy URL or SQLite path)")
+    ap = study_parser(__doc__)
     ap.add_argument("--perturb", required=True, help="PATH=V1,V2,...: the nudged setting and its values")
-    ap.add_argument("--variant", default="evolving", help="the learned variant")
     args = ap.parse_args()
     rows = []
     with RolloutStore(args.db, create=False) as store:
-        for point in summarize_study(store, args.study)["points"]:
-            seeds = point["variants"].get(args.variant, {}).get("per_seed", [])
-            if not seeds:
-                continue
+        for point, seeds in learned_points(store, args.study, args.variant):
             experiment = experiment_of(store.get_run(seeds[0]["run"]))
             path, values = parse_sweep_param(args.perturb, experiment)
             gaits = [("initial", seeds[0]["run"], 0)] + [(f"seed {s['seed']}", s["run"], s["best_rollout"]) for s in seeds]
@@ -59,7 +51,7 @@ def main() -> None:
         learned = [r for r in group if r["gait"] != "initial"]
         energies = [r["energy"] for r in learned if r["energy"] is not None]
         spread = f"{np.mean(energies):.2f} +- {np.std(energies):.2f}" if energies else "-"
-        name = ", ".join(f"{k.rsplit('.', 1)[-1]}={v}" for k, v in group[0]["point"].items())
+        name = label(group[0]["point"])
         print(f"| {name} | {key[1]} | {initial['status']} | {len(energies)} / {len(learned)} | {spread} |")
     merge_results("robustness", {"study": args.study, "perturb": args.perturb, "rollouts": rows})
 
