@@ -20,7 +20,7 @@ import numpy as np
 
 from bench_learning import merge_results
 
-from evopolctl.loop import experiment_of
+from evopolctl.runs import experiment_of
 from evopolctl.policy import SplinePolicy
 from evopolctl.store import RolloutStore
 from evopolctl.study import summarize_study

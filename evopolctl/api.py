@@ -18,7 +18,7 @@ from datetime import datetime, timezone
 from pathlib import Path
 from typing import Any, Callable, Iterator
 
-from evopolctl import loop
+from evopolctl import loop, runs
 from evopolctl.compare import DEFAULT_VARIANTS, run_comparison
 from evopolctl.config import Experiment, PythonTaskParams, load_experiment, validate_experiment
 from evopolctl.errors import BadInput, ResumeRefused
@@ -96,7 +96,7 @@ def evaluator(run: RunInfo, workers: int, backend: Backend = Backend.LOCAL,
     each building the run's task from its stored experiment."""
     if workers == 1 and backend is Backend.LOCAL:
         return nullcontext()
-    return PoolEvaluator(loop.experiment_of(run), workers, backend, address, run_seed=run.seed)
+    return PoolEvaluator(runs.experiment_of(run), workers, backend, address, run_seed=run.seed)
 
 
 def resumable_task(store: RolloutStore, run: RunInfo, task: Any | None = None, *,
@@ -114,7 +114,7 @@ def resumable_task(store: RolloutStore, run: RunInfo, task: Any | None = None, *
         The entry cannot be imported or built (the message has the exception's), the code
         changed, or the run needs its task object.
     """
-    experiment = loop.experiment_of(run)
+    experiment = runs.experiment_of(run)
     stored = run.config.get("task")
     if task is not None:
         if not _is_object(experiment):
@@ -193,8 +193,8 @@ def resume(run: int | str | RunInfo, task: Any | None = None, *, db: StoreLike =
     finished run or a changed experiment file."""
     with _opened(db, create=False) as store:
         info = store.get_run(run.run_id if isinstance(run, RunInfo) else run)
-        loop.check_resumable(info)
-        _check_workers(loop.experiment_of(info), workers, backend, address)
+        runs.check_resumable(info)
+        _check_workers(runs.experiment_of(info), workers, backend, address)
         built = resumable_task(store, info, task, allow_changed_task=allow_changed_task)
         info = store.get_run(info.run_id)
         with evaluator(info, workers, backend, address) as pool:

@@ -23,8 +23,8 @@ import numpy as np
 
 from evopolctl.config import Experiment
 from evopolctl.errors import BadInput
-from evopolctl.loop import (BASELINES, SWEEP_POINTS, RolloutEvent, learn, setting_table, start_run,
-                            variant_experiment, with_overrides)
+from evopolctl.loop import BASELINES, SWEEP_POINTS, RolloutEvent, learn, start_run
+from evopolctl.runs import setting_table, variant_experiment, with_overrides
 from evopolctl.store.domain import RolloutStatus, RunInfo, RunStatus
 from evopolctl.store.errors import DuplicateRunName, RunLeased
 from evopolctl.store.store import RolloutStore

@@ -59,6 +59,10 @@ class StudyNotFound(BadInput):
     """No study (``compare --sweep-param ... --group NAME``) of the given name in the store."""
 
 
+class StoredRunUnreadable(BadInput):
+    """A stored run's experiment that no migration of :mod:`evopolctl.runs` makes valid today."""
+
+
 class ResumeRefused(BadInput):
     """A run cannot be resumed as asked (finished, or its experiment file changed)."""
 

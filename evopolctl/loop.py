@@ -17,7 +17,6 @@ from __future__ import annotations
 import contextlib
 import dataclasses
 import math
-import os
 import signal
 import threading
 import time
@@ -25,20 +24,19 @@ from dataclasses import dataclass
 from typing import Any, Callable, Iterable, Iterator, Mapping, Protocol
 
 import numpy as np
-from pydantic import ValidationError
 
-from evopolctl.coman import MODEL_VERSION
-from evopolctl.config import Experiment, ScheduleKind, load_experiment
-from evopolctl.errors import BadInput, EvopolError, ResumeRefused, RolloutAborted, RunNotFound, StoreError
+from evopolctl.config import Experiment
+from evopolctl.errors import EvopolError, ResumeRefused, RolloutAborted, RunNotFound, StoreError
 from evopolctl.learners.power import Candidate, EliteEntry, PoWER
 from evopolctl.learners.schedules import Progress, initial_resolution, next_resolution
 from evopolctl.learners.sweep import ConstantSweep
 from evopolctl.policy import SplinePolicy
+from evopolctl.runs import experiment_of, run_config
 from evopolctl.store.domain import Lease, Reparametrization, Rollout, RolloutRecord, RunInfo, RunStatus
 from evopolctl.store.errors import LeaseLost, RunDeleted
 from evopolctl.store.store import EncodedRollout, RolloutStore, encode_rollout, lease_ttl
 from evopolctl.tasks import Outcome, RolloutStatus, SeededTask, Task, make_task, rollout_seed
-from evopolctl.tasks.user import failure_budget, source_of
+from evopolctl.tasks.user import failure_budget
 
 #: The comparison variants learned by a baseline learner instead of PoWER.
 BASELINES = ("cma", "sweep")
@@ -150,93 +148,6 @@ def learner_at(where: Standing, experiment: Experiment, task: Task) -> Learner:
     return learner
 
 
-def setting_table(doc: dict, path: str) -> tuple[dict, str]:
-    """The table of an experiment document that holds the setting at dotted ``path``, and the
-    setting's key in it: ``setting_table(doc, "task.sim.kp")`` is ``(doc["task"]["sim"], "kp")``.
-
-    Raises
-    ------
-    BadInput
-        A part of the path is not a table, or the last part names nothing there.
-    """
-    *parents, leaf = path.split(".")
-    table = doc
-    for key in parents:
-        table = table.get(key) if isinstance(table, dict) else None
-        if not isinstance(table, dict):
-            raise BadInput(f"{path}: {key!r} is not a table of the experiment")
-    if leaf not in table:
-        raise BadInput(f"{path}: the experiment has no setting {leaf!r} there")
-    return table, leaf
-
-
-def with_overrides(experiment: Experiment, overrides: Mapping[str, Any] | None) -> Experiment:
-    """``experiment`` with settings replaced: ``{"task.sim.spring_stiffness": 1000.0, ...}``,
-    dotted paths into the experiment's document, validated as a file would be.
-
-    Raises
-    ------
-    BadInput
-        A path that names no setting, or a value the setting does not take (naming both).
-    """
-    if not overrides:
-        return experiment
-    doc = experiment.model_dump(mode="json")
-    for path, value in overrides.items():
-        table, leaf = setting_table(doc, path)
-        table[leaf] = value
-    try:
-        return Experiment.model_validate(doc)
-    except ValidationError as exc:
-        problems = "; ".join(f"{'.'.join(map(str, e['loc']))}: {e['msg']}" for e in exc.errors())
-        raise BadInput(f"{', '.join(f'{k}={v!r}' for k, v in overrides.items())}: {problems}") from None
-
-
-def run_config(experiment: Experiment, *, source: str | None, group: str | None = None,
-               variant: str | None = None, sweep_points: int | None = None, task: Task | None = None,
-               overrides: Mapping[str, Any] | None = None, study: str | None = None) -> dict:
-    """What the store keeps as a run's config: the validated experiment (with ``overrides``
-    applied; the overrides are kept as well, and the ``study`` they belong to) and where it came
-    from (and, for a task of other code, ``task``: which entry and package version built it)."""
-    doc = {"experiment": experiment.model_dump(mode="json"), "source": source, "group": group, "variant": variant}
-    if overrides:
-        doc["overrides"], doc["study"] = dict(overrides), study
-    if experiment.task.kind == "walking":
-        doc["model"] = MODEL_VERSION
-    if sweep_points is not None:
-        doc["sweep_points"] = sweep_points
-    if source_of(task) is not None:
-        doc["task"] = source_of(task)
-    return doc
-
-
-def model_version(run: RunInfo) -> int | None:
-    """The version of the COMAN model a walking run was learned on (runs from before versions
-    were stored are 1); None for another task."""
-    if run.config["experiment"].get("task", {}).get("kind") != "walking":
-        return None
-    return run.config.get("model", 1)
-
-
-def controller_of(experiment: Mapping[str, Any]) -> str | None:
-    """The controller a stored (JSON) experiment document drives the MuJoCo model with (runs from
-    before the setting existed had ``ideal``); None for a task without one."""
-    task = experiment.get("task", {})
-    if task.get("kind") != "walking" or task.get("executor", "mujoco") != "mujoco":
-        return None
-    return task.get("sim", {}).get("controller", "ideal")
-
-
-def experiment_of(run: RunInfo) -> Experiment:
-    """The experiment a run was started with, as stored (for a walking run of model 1, without
-    the gait's ``waist_above_com``, which model 2 replaced by the model's own CoM)."""
-    doc = run.config["experiment"]
-    if model_version(run) == 1:
-        gait = {k: v for k, v in doc["task"].get("gait", {}).items() if k != "waist_above_com"}
-        doc = {**doc, "task": {**doc["task"], "gait": gait}}
-    return Experiment.model_validate(doc)
-
-
 def start_run(store: RolloutStore, experiment: Experiment, *, seed: int | None = None, name: str | None = None,
               source: str | None = None, group: str | None = None, variant: str | None = None,
               sweep_points: int | None = None, task: Task | None = None,
@@ -249,34 +160,6 @@ def start_run(store: RolloutStore, experiment: Experiment, *, seed: int | None =
                         overrides=overrides, study=study)
     return store.create_run(name=name, task=experiment.task.kind, config=config,
                             config_hash=experiment.config_hash(), seed=seed)
-
-
-def check_resumable(run: RunInfo) -> None:
-    """Refuse to resume a finished run, a walking run of another version of the COMAN model, or
-    one whose experiment file has changed since (for a comparison's run: the file as that run's
-    variant reads it)."""
-    if run.status is RunStatus.FINISHED:
-        raise ResumeRefused(f"run {run.run_id} ({run.name}) is finished: all {run.n_rollouts} rollouts are stored")
-    model = model_version(run)
-    if model not in (None, MODEL_VERSION):
-        raise ResumeRefused(
-            f"run {run.run_id} ({run.name}) was learned on version {model} of the COMAN model; this evopolctl "
-            f"simulates version {MODEL_VERSION} (docs/coman-model.md, 'Model versions'), so its rollouts would not "
-            "continue the same robot; start a new run with `evopolctl learn`")
-    source = run.config.get("source")
-    if source and os.path.exists(source):
-        experiment = variant_experiment(with_overrides(load_experiment(source), run.config.get("overrides")),
-                                        run.config.get("variant"))
-        stored, now = controller_of(run.config["experiment"]), controller_of(experiment.model_dump(mode="json"))
-        if stored != now:
-            raise ResumeRefused(
-                f"run {run.run_id} ({run.name}) ran its rollouts under controller = {stored!r}; {source} now asks "
-                f"for {now!r}: a run is learned under one controller; start a new run with `evopolctl learn`")
-        current = experiment.config_hash()
-        if current != run.config_hash:
-            raise ResumeRefused(
-                f"run {run.run_id} ({run.name}) was started from {source}, which has changed since; "
-                "start a new run with `evopolctl learn` or restore the file")
 
 
 #: The signals that stop learning: held during a commit (Ctrl-C; SIGTERM and SIGHUP, which
@@ -542,15 +425,3 @@ def learn(store: RolloutStore, run: RunInfo, *, experiment: Experiment | None = 
             held.commit(step, on_rollout)
         held.done = learner.done
     return store.get_run(run.run_id)
-
-
-def fixed_variant(experiment: Experiment) -> Experiment:
-    """The same experiment with a fixed resolution of ``knots_to`` knots (the paper's baseline)."""
-    schedule = experiment.schedule.model_copy(update={"kind": ScheduleKind.FIXED})
-    return experiment.model_copy(update={"schedule": schedule})
-
-
-def variant_experiment(experiment: Experiment, variant: str | None) -> Experiment:
-    """What a comparison's ``variant`` learns of ``experiment``: ``fixed`` at ``knots_to``
-    knots throughout; every other variant (and a plain run, None) the file as it is."""
-    return fixed_variant(experiment) if variant == "fixed" else experiment

@@ -20,7 +20,7 @@ import numpy as np
 from evopolctl.config import WalkingTaskParams
 from evopolctl.compare import energy_summary, group_runs, summarize, walked
 from evopolctl.errors import StudyNotFound
-from evopolctl.loop import experiment_of
+from evopolctl.runs import experiment_of, on_this_model
 from evopolctl.sim.params import Controller
 from evopolctl.spectrum import detrended, dominant_frequency
 from evopolctl.store.domain import Rollout, RunInfo, RunStatus
@@ -94,7 +94,7 @@ def summarize_study(store: RolloutStore, study: str) -> dict:
     - ``variants``: per learned variant, ``per_seed`` (one dict per finished run, see
       :func:`seed_summary`) and the mean and population std over seeds of each of its numbers;
     - ``modes``: the robot's lightly damped linear modes at the point's settings
-      (:func:`lightly_damped_modes`).
+      (:func:`lightly_damped_modes`); none for a study learned on another version of the model.
 
     Another task's point has ``comparison``: :func:`evopolctl.compare.summarize` without the
     per-rollout curves.
@@ -121,7 +121,8 @@ def _point(store: RolloutStore, overrides: dict, group: str) -> dict:
         if per_seed:
             doc["variants"][variant] = {"runs": [s["run"] for s in per_seed], "seeds": [s["seed"] for s in per_seed],
                                         **_spread(per_seed), "per_seed": per_seed}
-    doc["modes"] = lightly_damped_modes(experiment_of(every[0]).task)
+    # today's model's modes: a study learned on another model has none (its robot is not today's)
+    doc["modes"] = lightly_damped_modes(experiment_of(every[0]).task) if on_this_model(every[0]) else []
     return doc
 
 

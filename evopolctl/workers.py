@@ -42,8 +42,9 @@ from evopolctl.config import Experiment
 from evopolctl.errors import BadInput, EvopolError
 from evopolctl.learners.power import Candidate
 from evopolctl.loop import (HeldRun, RolloutEvent, RunStopped, Standing, Step, evaluate, evaluate_serially,
-                            experiment_of, learner_at, learning_steps, standing)
+                            learner_at, learning_steps, standing)
 from evopolctl.policy import SplinePolicy
+from evopolctl.runs import experiment_of
 from evopolctl.store.domain import RunInfo
 from evopolctl.store.errors import RolloutIndexConflict
 from evopolctl.store.store import RolloutStore

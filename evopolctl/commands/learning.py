@@ -13,7 +13,7 @@ from typing import Annotated
 
 import typer
 
-from evopolctl import api, loop
+from evopolctl import api, loop, runs
 from evopolctl.commands.common import (DbOpt, JsonOpt, check_store_folder, err, print_json, resume_hint, run_doc, say,
                                        with_db)
 from evopolctl.commands.progress import Pause, clock, every_s, progress
@@ -103,7 +103,7 @@ def pool_options(workers: int, backend: Backend, address: str | None) -> list[st
 def _drive(store: RolloutStore, run, max_rollouts: int | None, db: str | None, as_json: bool,
            workers: int = 1, backend: Backend = Backend.LOCAL, address: str | None = None,
            task: Task | None = None, pause: Pause | None = None, robot: str | None = None) -> None:
-    n_total = loop.experiment_of(run).learner.n_rollouts
+    n_total = runs.experiment_of(run).learner.n_rollouts
     told = len(store.rollouts(run.run_id, told=True))  # aborted attempts are not the learner's rollouts
     total = min(n_total - told, max_rollouts or n_total)
     next_index = [len(store.rollouts(run.run_id))]  # the store index of the rollout about to run
@@ -192,12 +192,12 @@ def resume(
     """Continue an interrupted run exactly where its last stored rollout left it."""
     with RolloutStore(db, create=False) as store:
         info = store.get_run(run)
-        loop.check_resumable(info)
+        runs.check_resumable(info)
         check_pool_args(workers, backend, address)
         pause = Pause()
-        task = _robot_task(loop.experiment_of(info), robot, yes, workers, pause, f"run {info.run_id} ({info.name})") \
+        task = _robot_task(runs.experiment_of(info), robot, yes, workers, pause, f"run {info.run_id} ({info.name})") \
             or api.resumable_task(store, info, allow_changed_task=allow_changed_task)
-        batch = loop.experiment_of(info).learner.batch_size
+        batch = runs.experiment_of(info).learner.batch_size
         workers = useful_workers(workers, batch, "rollout", f"learner.batch_size = {batch}")
         check_before_runs(backend=backend, robot=robot)
         info = store.get_run(info.run_id)  # its config records an allowed change

@@ -15,7 +15,7 @@ import numpy as np
 
 from evopolctl.compare import DEFAULT_VARIANTS, group_runs, reward_matrix, summarize
 from evopolctl.jsondoc import dumps
-from evopolctl.loop import experiment_of
+from evopolctl.runs import experiment_of
 from evopolctl.report import figures
 from evopolctl.store.domain import RunInfo
 from evopolctl.store.store import RolloutStore

@@ -24,6 +24,7 @@ from evopolctl.compare import energy_summary, group_runs  # noqa: E402
 from evopolctl.config import WalkingTaskParams  # noqa: E402
 from evopolctl.policy import SplinePolicy  # noqa: E402
 from evopolctl.report.figures import COLOURS, save_figure  # noqa: E402
+from evopolctl.runs import on_this_model  # noqa: E402
 from evopolctl.spectrum import spectrum  # noqa: E402
 from evopolctl.store.domain import Rollout, RolloutStatus, RunInfo, RunStatus  # noqa: E402
 from evopolctl.store.store import RolloutStore  # noqa: E402
@@ -184,13 +185,15 @@ def deflection_figure(path: Path, t: np.ndarray, fixed: np.ndarray, learned: np.
 
 
 def spectrum_figure(path: Path, freq: np.ndarray, amp: np.ndarray, freq_base: np.ndarray, amp_base: np.ndarray,
-                    dominant: float, band: tuple[float, float]) -> Path:
-    """The learned CoM height's spectrum against the model's vertical resonance band."""
+                    dominant: float, band: tuple[float, float] | None) -> Path:
+    """The learned CoM height's spectrum against the model's vertical resonance band (None: a
+    run of another model, whose band is not today's model's)."""
     fig, ax = plt.subplots(figsize=(8, 4))
     ax.semilogy(freq_base, amp_base * 1000, color="tab:green", lw=1, label="initial (constant height)")
     ax.semilogy(freq, amp * 1000, color="purple", lw=1.2, label=f"learned; dominant {dominant:.2f} Hz")
-    ax.axvspan(*band, color="orange", alpha=0.3, label=f"model's vertical resonance {band[0]:.1f}-{band[1]:.1f} Hz")
-    ax.set(xlim=(0, max(15.0, band[1] * 1.2)), xlabel="frequency, Hz", ylabel="amplitude, mm",
+    if band is not None:
+        ax.axvspan(*band, color="orange", alpha=0.3, label=f"model's vertical resonance {band[0]:.1f}-{band[1]:.1f} Hz")
+    ax.set(xlim=(0, max(15.0, band[1] * 1.2) if band else 15.0), xlabel="frequency, Hz", ylabel="amplitude, mm",
            title="Spectrum of the measured CoM height (measured cycles)")
     ax.grid(alpha=0.3, which="both")
     ax.legend(fontsize=8)
@@ -338,7 +341,8 @@ def walking_report(store: RolloutStore, run: RunInfo, params: WalkingTaskParams,
     freq, amp = spectrum(z_best, dt)
     freq_b, amp_b = spectrum(base_tr["com"][win, 2].astype(float), dt)
     dominant = float(freq[1:][np.argmax(amp[1:])])
-    band = resonance_band(params, (float(z_best.min()), float(z_best.max())))
+    # the band is computed on today's model: a run learned on another one keeps no band of its own
+    band = resonance_band(params, (float(z_best.min()), float(z_best.max()))) if on_this_model(run) else None
     spectrum_figure(out / "spectrum.png", freq, amp, freq_b, amp_b, dominant, band)
     entries.append(("spectrum.png", "Spectrum of the learned CoM height against the model's resonance band"))
 
@@ -353,8 +357,8 @@ def walking_report(store: RolloutStore, run: RunInfo, params: WalkingTaskParams,
         "initial_max_deflection_deg": rollouts[0].metrics["max_deflection_deg"],
         "deflection_limit_deg": limit,
         "best_fell": bool(best.metrics.get("fell")),
-        "dominant_frequency_hz": dominant, "resonance_band_hz": list(band),
-        "dominant_in_resonance_band": bool(band[0] <= dominant <= band[1]),
+        "dominant_frequency_hz": dominant, "resonance_band_hz": list(band) if band else None,
+        "dominant_in_resonance_band": bool(band[0] <= dominant <= band[1]) if band else None,
         "best_com_height_m": [float(z_best.min()), float(z_best.max())],
         "heel_strike_phases": strikes.tolist(),
     })

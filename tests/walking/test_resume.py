@@ -81,7 +81,7 @@ def test_a_walking_run_of_the_first_model_is_not_resumed_but_still_reads(experim
     import sqlalchemy as sa
 
     from evopolctl.coman import MODEL_VERSION
-    from evopolctl.loop import experiment_of
+    from evopolctl.runs import experiment_of
 
     db = str(tmp_path / "store.db")
     cli("learn", str(experiment_file), "--db", db, "--rollouts", "2")

@@ -14,7 +14,7 @@ import pytest
 
 from evopolctl.config import load_experiment
 from evopolctl.gait import plan_gait
-from evopolctl.loop import with_overrides
+from evopolctl.runs import with_overrides
 from evopolctl.sim.modes import standing_modes
 from evopolctl.spectrum import dominant_frequency
 from evopolctl.store.domain import RolloutStatus

@@ -1,0 +1,118 @@
+"""Stores of earlier commits of main read, report, summarise and resume today.
+
+Each ``<commit>.sql.gz`` here is the dump of a store that the code of that commit wrote
+through its own command line (tests/eras/make_eras.py says how). One store per alembic
+revision: 0001 (built from the 0002 store by replaying revision 0001's schema: without the
+index 0002 adds), 0002 (aefbf43: walking runs carrying ``task.confirm``, model 1), the lease
+migration stamped 0003 (df247bf), 0004 (a0e869c: model 1, without ``task.confirm``; 87fdf73:
+model 2 and a study) and 0005 (ded80cf). Every command on them gives a result or a one-line
+refusal, never a traceback.
+"""
+
+from __future__ import annotations
+
+import gzip
+import json
+import sqlite3
+from pathlib import Path
+
+import pytest
+
+from evopolctl.cli import main
+from evopolctl.coman import MODEL_VERSION
+
+HERE = Path(__file__).resolve().parent
+#: (the commit that wrote the store, the revision it is at)
+ERAS = [("aefbf43", "0001"), ("aefbf43", "0002"), ("df247bf", "0003"), ("a0e869c", "0004"), ("87fdf73", "0004"),
+        ("ded80cf", "0005")]
+
+
+def _store(commit: str, revision: str, folder: Path) -> str:
+    db = folder / f"{commit}.db"
+    connection = sqlite3.connect(db)
+    connection.executescript(gzip.decompress((HERE / f"{commit}.sql.gz").read_bytes()).decode())
+    if revision == "0001":  # what 0002 adds, taken away: the schema of revision 0001
+        connection.execute("DROP INDEX ix_rollouts_best")
+        connection.execute("UPDATE evopolctl_alembic_version SET version_num = '0001'")
+    connection.commit()
+    assert connection.execute("SELECT version_num FROM evopolctl_alembic_version").fetchone() == (revision,)
+    connection.close()
+    return str(db)
+
+
+def _cli(capsys, *args: str) -> tuple[int, str, str]:
+    try:
+        main(list(args))
+        code = 0
+    except SystemExit as exc:
+        code = exc.code if isinstance(exc.code, int) else 1
+    captured = capsys.readouterr()
+    return code, captured.out, captured.err
+
+
+def _result_or_refusal(capsys, *args: str) -> tuple[int, str]:
+    """Run a command; it succeeds, or it refuses in one line (exit 2). Returns (code, stderr)."""
+    code, _, stderr = _cli(capsys, *args)
+    assert "Traceback" not in stderr, stderr
+    if code:
+        assert code == 2 and len(stderr.strip().splitlines()) == 1, (args, code, stderr)
+    return code, stderr
+
+
+def _runs(db: str) -> list[tuple[int, str, dict]]:
+    connection = sqlite3.connect(db)
+    rows = [(i, name, json.loads(config)) for i, name, config in connection.execute("SELECT id, name, config FROM runs")]
+    connection.close()
+    return rows
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize(("commit", "revision"), ERAS, ids=[f"{c}-{r}" for c, r in ERAS])
+def test_every_store_of_main_reads_reports_and_resumes_or_refuses_in_one_line(commit, revision, tmp_path, capsys,
+                                                                               monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    db = _store(commit, revision, tmp_path)
+    if revision != "0005":
+        code, stderr = _result_or_refusal(capsys, "runs", "list", "--db", db)
+        assert code == 2 and "evopolctl db upgrade" in stderr
+        assert _cli(capsys, "db", "upgrade", "--db", db)[0] == 0
+    code, out, _ = _cli(capsys, "runs", "list", "--db", db, "--json")
+    assert code == 0
+    runs = _runs(db)
+    assert len(json.loads(out)) == len(runs) >= 7
+    for run_id, name, config in runs:
+        for args in (["runs", "show", str(run_id)], ["rollouts", "list", str(run_id)]):
+            assert _result_or_refusal(capsys, *args, "--db", db)[0] == 0
+        if name == "walking-interrupted":  # drawn as walking-finished is (a walking report takes ~20 s)
+            continue
+        assert _cli(capsys, "report", str(run_id), "--db", db, "--out", str(tmp_path / f"report-{run_id}"))[0] == 0
+        summary = json.loads((tmp_path / f"report-{run_id}" / "summary.json").read_text())
+        assert summary["n_rollouts"] > 0
+    assert _result_or_refusal(capsys, "study", "--db", db)[0] == 0
+    for study in {c["study"] for _, _, c in runs if c.get("study")}:
+        code, out, _ = _cli(capsys, "study", study, "--db", db, "--json")
+        assert code == 0 and len(json.loads(out)["points"]) == 2
+
+    for run_id, name, config in runs:
+        if not name.endswith("-interrupted"):
+            continue
+        code, stderr = _result_or_refusal(capsys, "resume", str(run_id), "--db", db)
+        model = config.get("model", 1) if config["experiment"]["task"]["kind"] == "walking" else None
+        if model not in (None, MODEL_VERSION):
+            assert f"learned on version {model} of the COMAN model" in stderr
+        else:
+            assert code == 0, stderr
+
+
+def test_the_stores_hold_the_shapes_their_migrations_are_for(tmp_path):
+    """The old shapes are there: task.confirm and gait.waist_above_com (model 1) before the
+    safety change, waist_above_com without confirm after it, neither from model 2 on."""
+    def walking(commit):
+        return [c for _, _, c in _runs(_store(commit, dict(ERAS)[commit], tmp_path))
+                if c["experiment"]["task"]["kind"] == "walking"]
+
+    for commit, confirm, model_1 in (("aefbf43", True, True), ("a0e869c", False, True), ("87fdf73", False, False)):
+        for config in walking(commit):
+            task = config["experiment"]["task"]
+            assert ("confirm" in task, "waist_above_com" in task["gait"], "model" in config) == \
+                (confirm, model_1, not model_1)
