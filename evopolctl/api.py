@@ -13,15 +13,19 @@ worker can import: name it by ``entry`` in the experiment).
 from __future__ import annotations
 
 import contextlib
+import os
+import warnings
 from contextlib import nullcontext
 from datetime import datetime, timezone
 from pathlib import Path
 from typing import Any, Callable, Iterator
 
 from evopolctl import loop, runs
-from evopolctl.compare import DEFAULT_VARIANTS, run_comparison
+from evopolctl.compare import DEFAULT_VARIANTS, SweepParam, run_comparison
 from evopolctl.config import Experiment, PythonTaskParams, load_experiment, validate_experiment
 from evopolctl.errors import BadInput, ResumeRefused
+from evopolctl.extras import check_before_runs
+from evopolctl.store.database import check_folder
 from evopolctl.store.domain import RunInfo
 from evopolctl.store.store import RolloutStore
 from evopolctl.tasks import Task, make_task
@@ -30,6 +34,11 @@ from evopolctl.workers import Backend, PoolEvaluator, check_pool_args
 
 ExperimentLike = str | Path | Experiment | dict
 StoreLike = str | RolloutStore | None
+#: Called with the store, the run once it exists (learn) or is checked (resume) and the
+#: number of workers that learn it (:func:`fit_workers`), before its first rollout.
+RunStart = Callable[[RolloutStore, RunInfo, int], None]
+#: Called with the store and the run as it ends (not after an exception).
+RunEnd = Callable[[RolloutStore, RunInfo], None]
 
 
 def open_store(db: str | None = None, *, create: bool = True) -> RolloutStore:
@@ -44,8 +53,13 @@ def as_experiment(experiment: ExperimentLike) -> tuple[Experiment, str | None]:
         return experiment, None
     if isinstance(experiment, dict):
         return validate_experiment(experiment), None
-    path = Path(experiment)
-    return load_experiment(path), str(path.resolve())
+    return load_experiment(experiment), source_path(experiment)
+
+
+def source_path(path: str | Path) -> str:
+    """The experiment file a run records as its source (and ``resume`` checks): absolute, as
+    given (a link stays a link)."""
+    return os.path.abspath(path)
 
 
 @contextlib.contextmanager
@@ -53,8 +67,40 @@ def _opened(db: StoreLike, create: bool = True) -> Iterator[RolloutStore]:
     if isinstance(db, RolloutStore):
         yield db  # the caller's: left open
         return
+    if create:
+        check_folder(db)
     with RolloutStore(db, create=create) as store:
         yield store
+
+
+def fit_workers(workers: int, jobs: int, unit: str, why: str, warn: Callable[[str], None] | None = None) -> int:
+    """``workers``, or ``jobs`` (how many ``unit``s can run at once, because of ``why``) with a
+    warning (``warn``, default :func:`warnings.warn`) where fewer are useful: each extra worker
+    starts, waits idle and costs memory."""
+    if workers <= jobs:
+        return workers
+    used = "1 worker (this process)" if jobs == 1 else f"{jobs} workers"
+    (warn or warnings.warn)(f"--workers {workers}: at most {jobs} {unit}{'s' * (jobs > 1)} run at a time ({why}); "
+                            f"using {used}: more would only start, wait and slow the run")
+    return jobs
+
+
+def robot_task(experiment: Experiment, robot: str | None, operator: Any, workers: int, what: str) -> Task | None:
+    """The experiment's walking task on the robot behind ``robot`` (``tcp://HOST:PORT``), each
+    rollout confirmed by ``operator`` (:mod:`evopolctl.robot.client.operator`); None without a
+    robot (the file's own executor). ``what`` (the file, or the run being resumed) names the
+    experiment in a refusal."""
+    if robot is None:
+        if getattr(experiment.task, "executor", None) == "robot":
+            raise BadInput(f"{what}: task.executor = \"robot\": name the robot's bridge with --robot tcp://HOST:PORT")
+        return None
+    if workers != 1:
+        raise BadInput("--robot drives one robot: it takes no --workers")
+    if experiment.task.kind != "walking":
+        raise BadInput(f"--robot runs the walking task only; this experiment's task is {experiment.task.kind!r}")
+    from evopolctl.robot.client.adapter import RobotExecutor
+
+    return make_task(experiment, RobotExecutor(robot, sim_params=experiment.task.sim, operator=operator))
 
 
 def with_task(experiment: Experiment, task: Any | None) -> tuple[Experiment, Task]:
@@ -83,8 +129,7 @@ def _is_object(experiment: Experiment) -> bool:
     return isinstance(experiment.task, PythonTaskParams) and experiment.task.entry is None
 
 
-def _check_workers(experiment: Experiment, workers: int, backend: Backend, address: str | None) -> None:
-    check_pool_args(workers, backend, address)
+def _check_workers(experiment: Experiment, workers: int, backend: Backend) -> None:
     if _is_object(experiment) and (workers > 1 or backend is not Backend.LOCAL):
         raise BadInput("workers import the task themselves: a task object cannot be sent to them; name it by "
                        'task.entry (kind = "python") to learn with workers')
@@ -140,8 +185,10 @@ def resumable_task(store: RolloutStore, run: RunInfo, task: Any | None = None, *
 
 def learn(experiment: ExperimentLike, task: Any | None = None, *, db: StoreLike = None, seed: int | None = None,
           name: str | None = None, rollouts: int | None = None, workers: int = 1, backend: Backend = Backend.LOCAL,
-          address: str | None = None, on_rollout: Callable[[loop.RolloutEvent], None] | None = None) -> RunInfo:
-    """Start a run of ``experiment`` and learn it, as ``evopolctl learn`` does.
+          address: str | None = None, robot: str | None = None, operator: Any = None,
+          on_rollout: Callable[[loop.RolloutEvent], None] | None = None, on_start: RunStart | None = None,
+          on_end: RunEnd | None = None, warn: Callable[[str], None] | None = None) -> RunInfo:
+    """Start a run of ``experiment`` and learn it, as ``evopolctl learn`` does (which calls it).
 
     Parameters
     ----------
@@ -149,15 +196,22 @@ def learn(experiment: ExperimentLike, task: Any | None = None, *, db: StoreLike 
     task : object with the Task protocol, optional
         Learned instead of the experiment's task (see the module's notes on task objects).
     db : path, URL or RolloutStore, optional
-        The store (an open one is left open).
+        The store (an open one is left open). A SQLite path in a missing folder is refused.
     seed, name : optional
         The run's seed (default: the experiment's) and unique name.
     rollouts : int, optional
         Stop after this many rollouts; the run stays resumable.
     workers, backend, address
         As ``--workers``, ``--backend``, ``--address``; the rollouts do not depend on them.
+        More workers than a batch has rollouts are cut to that, with a warning (``warn``).
+    robot, operator : optional
+        As ``--robot``: the walking task's rollouts run on the robot behind this bridge
+        address, each confirmed by ``operator`` (:mod:`evopolctl.robot.client.operator`).
     on_rollout : callable, optional
         Called with a :class:`~evopolctl.loop.RolloutEvent` after each stored rollout.
+    on_start, on_end : callable, optional
+        Called with the store and the run once it exists, and as it ends (:data:`RunStart`,
+        :data:`RunEnd`).
 
     Returns
     -------
@@ -167,51 +221,83 @@ def learn(experiment: ExperimentLike, task: Any | None = None, *, db: StoreLike 
     Raises
     ------
     BadInput
-        A bad experiment, entry or task object (nothing is stored), or the task's code failed
-        in ``task.max_failures`` rollouts (:class:`~evopolctl.tasks.user.TaskFailing`: the run
-        is stored, ``failed``).
+        A bad experiment, entry, task object, option or missing extra (nothing is stored), or
+        the task's code failed in ``task.max_failures`` rollouts
+        (:class:`~evopolctl.tasks.user.TaskFailing`: the run is stored, ``failed``).
     RunAborted
         A rollout was aborted (``RolloutAborted``): the run is resumable.
     """
     exp, source = as_experiment(experiment)
-    exp, built = with_task(exp, task)
-    _check_workers(exp, workers, backend, address)
+    check_pool_args(workers, backend, address)
+    # Built before the run is created: a bad entry or robot address leaves no run behind.
+    what = str(experiment) if isinstance(experiment, (str, Path)) else "the experiment"
+    built = robot_task(exp, robot, operator, workers, what)
+    if built is None:
+        exp, built = with_task(exp, task)
+    _check_workers(exp, workers, backend)
+    batch = exp.learner.batch_size
+    workers = fit_workers(workers, batch, "rollout", f"learner.batch_size = {batch}", warn)
+    check_before_runs(backend=backend, robot=robot)
     with _opened(db) as store:
         run = loop.start_run(store, exp, seed=seed, name=name, source=source, task=built)
-        with evaluator(run, workers, backend, address) as pool:
-            return loop.learn(store, run, experiment=exp, task=built, max_rollouts=rollouts, on_rollout=on_rollout,
-                              evaluator=pool)
+        return _learn(store, run, exp, built, rollouts, workers, backend, address, on_rollout, on_start, on_end)
+
+
+def _learn(store: RolloutStore, run: RunInfo, experiment: Experiment | None, task: Task, rollouts: int | None,
+           workers: int, backend: Backend, address: str | None, on_rollout, on_start: RunStart | None,
+           on_end: RunEnd | None) -> RunInfo:
+    if on_start is not None:
+        on_start(store, run, workers)
+    with evaluator(run, workers, backend, address) as pool:
+        finished = loop.learn(store, run, experiment=experiment, task=task, max_rollouts=rollouts,
+                              on_rollout=on_rollout, evaluator=pool)
+    if on_end is not None:
+        on_end(store, finished)
+    return finished
 
 
 def resume(run: int | str | RunInfo, task: Any | None = None, *, db: StoreLike = None, rollouts: int | None = None,
            workers: int = 1, backend: Backend = Backend.LOCAL, address: str | None = None,
-           allow_changed_task: bool = False,
-           on_rollout: Callable[[loop.RolloutEvent], None] | None = None) -> RunInfo:
+           allow_changed_task: bool = False, robot: str | None = None, operator: Any = None,
+           on_rollout: Callable[[loop.RolloutEvent], None] | None = None, on_start: RunStart | None = None,
+           on_end: RunEnd | None = None, warn: Callable[[str], None] | None = None) -> RunInfo:
     """Continue ``run`` (id, name or RunInfo) where its last stored rollout left it, as
-    ``evopolctl resume`` does; ``task`` is the task object of a run started with one.
-    Raises :class:`~evopolctl.errors.ResumeRefused` as :func:`resumable_task` says, and for a
-    finished run or a changed experiment file."""
+    ``evopolctl resume`` does (which calls it); ``task`` is the task object of a run started
+    with one; the other arguments are :func:`learn`'s. Raises
+    :class:`~evopolctl.errors.ResumeRefused` as :func:`resumable_task` says, and for a
+    finished run, one of another model, or a changed experiment file."""
     with _opened(db, create=False) as store:
         info = store.get_run(run.run_id if isinstance(run, RunInfo) else run)
         runs.check_resumable(info)
-        _check_workers(runs.experiment_of(info), workers, backend, address)
-        built = resumable_task(store, info, task, allow_changed_task=allow_changed_task)
-        info = store.get_run(info.run_id)
-        with evaluator(info, workers, backend, address) as pool:
-            return loop.learn(store, info, task=built, max_rollouts=rollouts, on_rollout=on_rollout, evaluator=pool)
+        experiment = runs.experiment_of(info)
+        check_pool_args(workers, backend, address)
+        built = robot_task(experiment, robot, operator, workers, f"run {info.run_id} ({info.name})") \
+            or resumable_task(store, info, task, allow_changed_task=allow_changed_task)
+        _check_workers(experiment, workers, backend)
+        batch = experiment.learner.batch_size
+        workers = fit_workers(workers, batch, "rollout", f"learner.batch_size = {batch}", warn)
+        check_before_runs(backend=backend, robot=robot)
+        info = store.get_run(info.run_id)  # its config records an allowed change
+        return _learn(store, info, None, built, rollouts, workers, backend, address, on_rollout, on_start, on_end)
 
 
 def compare(experiment: ExperimentLike, task: Any | None = None, *, db: StoreLike = None, seeds: int = 20,
             seed_base: int = 0, variants: tuple[str, ...] = DEFAULT_VARIANTS, sweep_points: int = loop.SWEEP_POINTS,
-            group: str | None = None, workers: int = 1, backend: Backend = Backend.LOCAL, address: str | None = None,
+            group: str | None = None, sweep_params: list[SweepParam] | None = None, workers: int = 1,
+            backend: Backend = Backend.LOCAL, address: str | None = None,
             on_rollout: Callable[[str, int, loop.RolloutEvent | None], None] | None = None) -> dict:
-    """Fixed vs evolving (and ``cma``, ``sweep``) over seeds, as ``evopolctl compare`` does;
-    returns the comparison's summary (:func:`evopolctl.compare.summarize`). With ``workers``
-    each run is learned by a worker process that imports the task itself."""
+    """Fixed vs evolving (and ``cma``, ``sweep``) over seeds, as ``evopolctl compare`` does
+    (which calls it); returns the comparison's summary (:func:`evopolctl.compare.summarize`),
+    or with ``sweep_params`` (:func:`evopolctl.compare.parse_sweep_param`) the study's
+    (:func:`evopolctl.study.summarize_study`). With ``workers`` each run is learned by a worker
+    process that imports the task itself."""
     exp, source = as_experiment(experiment)
     exp, built = with_task(exp, task)
-    _check_workers(exp, workers, backend, address)
+    check_pool_args(workers, backend, address)
+    _check_workers(exp, workers, backend)
+    check_before_runs(variants=variants, backend=backend)
     with _opened(db) as store:
         return run_comparison(store, exp, seeds=seeds, seed_base=seed_base, source=source, group=group,
                               on_rollout=on_rollout, workers=workers, backend=backend, address=address,
-                              variants=tuple(variants), sweep_points=sweep_points, task=built)
+                              variants=tuple(variants), sweep_points=sweep_points, task=built,
+                              sweep_params=sweep_params)

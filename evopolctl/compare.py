@@ -159,6 +159,12 @@ def _learned_elsewhere(store: RolloutStore, group: str) -> BadInput:
                     "continue the group with the same command once it has stopped")
 
 
+def default_group(experiment: Experiment, *, study: bool = False) -> str:
+    """The group of a comparison (or the name of a study) not given one: the experiment's name
+    (or its task's kind), ``compare`` or ``study``, and the time in ms."""
+    return f"{experiment.name or experiment.task.kind}-{'study' if study else 'compare'}-{int(time.time() * 1000)}"
+
+
 def run_comparison(store: RolloutStore, experiment: Experiment, *, seeds: int, seed_base: int = 0,
                    source: str | None = None, group: str | None = None,
                    on_rollout: Callable[[str, int, RolloutEvent], None] | None = None,
@@ -189,10 +195,10 @@ def run_comparison(store: RolloutStore, experiment: Experiment, *, seeds: int, s
     """
     unknown = [v for v in variants if v not in VARIANTS]
     if unknown:
-        raise ValueError(f"unknown variants {unknown}; choose from {list(VARIANTS)}")
+        raise BadInput(f"--variants: unknown {unknown}; choose from {', '.join(VARIANTS)}")
     if len(set(variants)) != len(variants):
         raise BadInput(f"--variants {','.join(variants)}: a variant is named twice")
-    group = group or f"{experiment.name or experiment.task.kind}-compare-{int(time.time() * 1000)}"
+    group = group or default_group(experiment, study=bool(sweep_params))
     # Everything that can refuse the comparison does so before any run is created.
     check_pool_args(workers, backend, address)
     points = study_points(sweep_params) if sweep_params else [{}]

@@ -1,10 +1,22 @@
 """The project's exceptions: every failure a user can cause or meet has one of these types.
 
-The CLI maps them to exit codes: ``BadInput`` (and its subclasses) to 2, any other
-``EvopolError`` to 1.
+The CLI maps them to exit codes (:class:`ExitCode`): ``BadInput`` (and its subclasses) to 2,
+any other ``EvopolError`` to 1, any other exception (a bug) to 3.
 """
 
 import unicodedata
+from enum import IntEnum
+
+
+class ExitCode(IntEnum):
+    """The exit codes of ``evopolctl`` (docs/cli.md); a signal that stops a command exits
+    ``128 +`` its number (:func:`interrupt_exit_code`: 130 Ctrl-C, 143 SIGTERM, 129 SIGHUP)."""
+
+    OK = 0
+    FAILED = 1       #: a documented failure (EvopolError): an aborted rollout, a lost worker
+    BAD_INPUT = 2    #: input a user can fix (BadInput), usage errors
+    UNEXPECTED = 3   #: an exception evopolctl did not expect: a bug, to be reported
+    INTERRUPTED = 130
 
 
 def control_character(text: str) -> str | None:
@@ -24,7 +36,7 @@ class Terminated(KeyboardInterrupt):
 
 def interrupt_exit_code(exc: KeyboardInterrupt) -> int:
     """The exit code of a command stopped by ``exc``: 130 for Ctrl-C, 143 SIGTERM, 129 SIGHUP."""
-    return 128 + (exc.signum if isinstance(exc, Terminated) else 2)
+    return 128 + (exc.signum if isinstance(exc, Terminated) else 2)  # SIGINT is 2
 
 
 class EvopolError(Exception):

@@ -13,6 +13,7 @@ from typing import Any
 import numpy as np
 
 from evopolctl.errors import BadInput
+from evopolctl.extras import import_extra
 from evopolctl.jsondoc import dumps
 from evopolctl.store.domain import Rollout
 
@@ -72,12 +73,7 @@ def export(rollouts: list[Rollout], fmt: ExportFormat, path: Path) -> int:
 
 
 def _pyarrow():
-    try:
-        import pyarrow as pa
-        import pyarrow.parquet as pq
-    except ImportError:
-        raise BadInput("Parquet needs pyarrow: pip install 'evopolctl[parquet]'") from None
-    return pa, pq
+    return import_extra("parquet", "Parquet"), import_extra("parquet", "Parquet", "pyarrow.parquet")
 
 
 class TraceFormat(str, Enum):

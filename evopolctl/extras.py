@@ -7,6 +7,7 @@ otherwise it stays ``running`` with no rollouts and blocks its comparison group.
 
 from __future__ import annotations
 
+import importlib
 import importlib.util
 from collections.abc import Iterable
 
@@ -32,6 +33,15 @@ def require(extra: str, needed_by: str) -> None:
         found = False
     if not found:
         raise MissingExtra(f"{needed_by} needs the `{module}` package: pip install 'evopolctl[{extra}]'")
+
+
+def import_extra(extra: str, needed_by: str, module: str | None = None):
+    """Import and return ``module`` (default: the one ``extra`` installs), or raise
+    :class:`MissingExtra` with the install command, as :func:`require` does."""
+    try:
+        return importlib.import_module(module or EXTRAS[extra])
+    except ImportError:
+        raise MissingExtra(f"{needed_by} needs the `{EXTRAS[extra]}` package: pip install 'evopolctl[{extra}]'") from None
 
 
 def check_before_runs(*, variants: Iterable[str] = (), backend: str = "local", robot: str | None = None) -> None:

@@ -346,10 +346,11 @@ class HeldRun:
 
     def __init__(self, store: RolloutStore, run: RunInfo):
         self.run, self.done = run, False
+        # a python task's run stops at task.max_failures rollouts that failed in its code; read
+        # before the lease is taken, so that a run this fails on is not left held
+        self._failures = failure_budget(experiment_of(run).task, lambda: store.rollouts(run.run_id, told=True))
         self._store, self._lease = store, store.acquire_lease(run.run_id)
         self._heartbeat = _Heartbeat(store, self._lease)
-        # a python task's run stops at task.max_failures rollouts that failed in its code
-        self._failures = failure_budget(experiment_of(run).task, lambda: store.rollouts(run.run_id, told=True))
 
     def commit(self, step: Step, on_rollout: Callable[[RolloutEvent], None] | None = None) -> None:
         """Store one step in one transaction (Ctrl-C held until it is committed).

@@ -10,16 +10,12 @@ from __future__ import annotations
 import time
 from typing import Any, Callable, Hashable, Iterator
 
-from evopolctl.errors import BadInput
+from evopolctl.extras import import_extra
 from evopolctl.workers import Event
 
 
 def _ray():
-    try:
-        import ray
-    except ImportError:
-        raise BadInput("--backend ray needs Ray: pip install 'evopolctl[ray]'") from None
-    return ray
+    return import_extra("ray", "--backend ray")
 
 
 class _Done:

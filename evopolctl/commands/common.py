@@ -123,19 +123,6 @@ DbOpt = Annotated[
 ]
 
 
-def check_store_folder(db: str | None) -> None:
-    """Refuse a ``--db`` (or ``EVOPOL_DB``) SQLite path whose folder does not exist: a typo is
-    not a place to make folders in. Only the default store's folder (runs/) is made."""
-    from sqlalchemy.engine import make_url
-
-    from evopolctl.store.database import ENV_VAR, resolve_url, sqlite_path
-
-    given = db or os.environ.get(ENV_VAR)
-    path = sqlite_path(make_url(resolve_url(given))) if given else None
-    if path is not None and not path.parent.is_dir():
-        raise BadInput(f"--db {path}: there is no folder {path.parent}; check the path, or make the folder first")
-
-
 def print_json(doc: Any) -> None:
     """Write ``doc`` as one JSON document on stdout (numpy scalars and arrays allowed; NaN and
     infinities, which JSON has not, become null)."""

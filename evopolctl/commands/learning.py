@@ -2,29 +2,27 @@
 
 from __future__ import annotations
 
-import os
 import shlex
 import signal
 import time
 from collections.abc import Iterator, Sequence
-from contextlib import contextmanager
+from contextlib import ExitStack, contextmanager
+from functools import partial
 from pathlib import Path
 from typing import Annotated
 
 import typer
 
 from evopolctl import api, loop, runs
-from evopolctl.commands.common import (DbOpt, JsonOpt, check_store_folder, err, print_json, resume_hint, run_doc, say,
+from evopolctl.commands.common import (DbOpt, JsonOpt, err, print_json, resume_hint, run_doc, say,
                                        with_db)
 from evopolctl.commands.progress import Pause, clock, every_s, progress
-from evopolctl.compare import DEFAULT_VARIANTS, VARIANTS, parse_sweep_param, run_comparison, study_points
+from evopolctl.compare import DEFAULT_VARIANTS, VARIANTS, default_group, parse_sweep_param, study_points
 from evopolctl.config import MAX_SEED, MAX_SEEDS, MAX_SWEEP_POINTS, load_experiment
 from evopolctl.errors import BadInput, Terminated, interrupt_exit_code
-from evopolctl.extras import check_before_runs
 from evopolctl.headline import headline
 from evopolctl.store.domain import RunStatus
 from evopolctl.store.store import RolloutStore
-from evopolctl.tasks import Task, make_task
 from evopolctl.workers import Backend, WorkerLost, check_pool_args
 
 WorkersOpt = Annotated[int, typer.Option("--workers", min=1, help="Workers that run a batch's rollouts (learn, resume) or the runs (compare) side by side; results do not depend on it.")]
@@ -36,28 +34,6 @@ AllowChangedOpt = Annotated[bool, typer.Option("--allow-changed-task", help="Res
 RolloutsOpt = Annotated[int | None, typer.Option("--rollouts", min=1, help="Stop after this many more rollouts (the run stays resumable).")]
 
 
-
-
-def _robot_task(experiment, robot: str | None, yes: bool, workers: int, pause: Pause, what: str) -> Task | None:
-    """The experiment's task on the robot behind ``robot``, or None (the file's own executor).
-
-    Built before a run is created, so a bad address or a missing secret leaves no run. The
-    operator prints through the command's console and ``pause`` stops its bar while asking.
-    ``what`` (the file, or the run being resumed) names the experiment in a refusal.
-    """
-    if robot is None:
-        if getattr(experiment.task, "executor", None) == "robot":
-            raise BadInput(f"{what}: task.executor = \"robot\": name the robot's bridge with --robot tcp://HOST:PORT")
-        return None
-    if workers != 1:
-        raise BadInput("--robot drives one robot: it takes no --workers")
-    if experiment.task.kind != "walking":
-        raise BadInput(f"--robot runs the walking task only; this experiment's task is {experiment.task.kind!r}")
-    from evopolctl.robot.client.adapter import RobotExecutor
-    from evopolctl.robot.client.operator import operator_for
-
-    return make_task(experiment, RobotExecutor(robot, sim_params=experiment.task.sim,
-                                               operator=operator_for(yes, console=err, hold=pause)))
 
 
 @contextmanager
@@ -82,15 +58,9 @@ def stopped_by(exc: KeyboardInterrupt) -> str:
     return f"stopped by {signal.Signals(exc.signum).name}" if isinstance(exc, Terminated) else "interrupted"
 
 
-def useful_workers(workers: int, jobs: int, unit: str, why: str) -> int:
-    """``workers``, or ``jobs`` (how many ``unit``s can run at once, because of ``why``) with a
-    warning where fewer are useful: each extra worker starts, waits idle and costs memory."""
-    if workers <= jobs:
-        return workers
-    used = "1 worker (this process)" if jobs == 1 else f"{jobs} workers"
-    say("warning", "yellow", f"--workers {workers}: at most {jobs} {unit}{'s' * (jobs > 1)} run at a time ({why}); "
-        f"using {used}: more would only start, wait and slow the run")
-    return jobs
+def warn(message: str) -> None:
+    """A warning of the library (:func:`evopolctl.api.fit_workers`), printed as the CLI's."""
+    say("warning", "yellow", message)
 
 
 def pool_options(workers: int, backend: Backend, address: str | None) -> list[str]:
@@ -100,42 +70,63 @@ def pool_options(workers: int, backend: Backend, address: str | None) -> list[st
     return words + ([] if address is None else ["--address", address])
 
 
-def _drive(store: RolloutStore, run, max_rollouts: int | None, db: str | None, as_json: bool,
-           workers: int = 1, backend: Backend = Backend.LOCAL, address: str | None = None,
-           task: Task | None = None, pause: Pause | None = None, robot: str | None = None) -> None:
-    n_total = runs.experiment_of(run).learner.n_rollouts
-    told = len(store.rollouts(run.run_id, told=True))  # aborted attempts are not the learner's rollouts
-    total = min(n_total - told, max_rollouts or n_total)
-    next_index = [len(store.rollouts(run.run_id))]  # the store index of the rollout about to run
-    if pause is not None:
-        pause.where = lambda: f"run {run.run_id}, rollout {next_index[0]}"
-    # what resuming needs again: the robot (a run of executor = "robot" is refused without it)
-    # and the workers (the run's results do not depend on them; its speed does)
-    again = pool_options(workers, backend, address) + ([] if robot is None else ["--robot", robot])
-    started = time.monotonic()
-    try:
-        with stops_as_ctrl_c(), progress(total, f"run {run.run_id}", lambda: headline(store, run).text(), pause) as bar, \
-                api.evaluator(run, workers, backend, address) as evaluator:
-            def tick(ev: loop.RolloutEvent) -> None:
-                next_index[0] = ev.index + 1
-                bar.advance(1, f"knots {ev.resolution}")
+def _operator(robot: str | None, yes: bool, pause: Pause):
+    """The operator who confirms each robot rollout (printing through the command's console,
+    ``pause`` stopping its bar while asking); None without a robot."""
+    if robot is None:
+        return None
+    from evopolctl.robot.client.operator import operator_for
 
-            finished = loop.learn(store, run, task=task, max_rollouts=max_rollouts, on_rollout=tick,
-                                  evaluator=evaluator)
+    return operator_for(yes, console=err, hold=pause)
+
+
+def _drive(learn_it, rollouts: int | None, db: str | None, as_json: bool, backend: Backend, address: str | None,
+           robot: str | None, pause: Pause) -> None:
+    """Call ``learn_it`` (:func:`evopolctl.api.learn` or ``resume`` with its arguments given
+    but the hooks) with a progress bar, and print its end or how to resume."""
+    started = time.monotonic()
+    held = []  # the run, once it exists
+    again = []  # what resuming needs again: the robot (a run of executor = "robot" is refused
+    # without it) and the workers (the run's results do not depend on them; its speed does)
+
+    def start(store: RolloutStore, run, workers: int) -> None:
+        again.extend(pool_options(workers, backend, address) + ([] if robot is None else ["--robot", robot]))
+        n_total = runs.experiment_of(run).learner.n_rollouts
+        told = len(store.rollouts(run.run_id, told=True))  # aborted attempts are not the learner's rollouts
+        next_index = [len(store.rollouts(run.run_id))]  # the store index of the rollout about to run
+        pause.where = lambda: f"run {run.run_id}, rollout {next_index[0]}"
+        bar = stack.enter_context(progress(min(n_total - told, rollouts or n_total), f"run {run.run_id}",
+                                           lambda: headline(store, run).text(), pause))
+        held.append((run, next_index, bar))
+
+    def tick(ev: loop.RolloutEvent) -> None:
+        _, next_index, bar = held[0]
+        next_index[0] = ev.index + 1
+        bar.advance(1, f"knots {ev.resolution}")
+
+    def end(store: RolloutStore, finished) -> None:
+        stack.close()  # the bar, before the summary
+        if as_json:
+            print_json(run_doc(finished))
+        print_summary(store, finished, db, time.monotonic() - started, again)
+
+    try:
+        with stops_as_ctrl_c(), ExitStack() as stack:
+            learn_it(on_start=start, on_rollout=tick, on_end=end, warn=warn)
     except KeyboardInterrupt as exc:
-        err.print(f"{stopped_by(exc)}: run {run.run_id} is stored and resumable; resume with:\n  "
-                  f"{resume_hint(run.run_id, db, again)}")
+        if not held:
+            raise
+        err.print(f"{stopped_by(exc)}: run {held[0][0].run_id} is stored and resumable; resume with:\n  "
+                  f"{resume_hint(held[0][0].run_id, db, again)}")
         raise typer.Exit(interrupt_exit_code(exc))
     except WorkerLost as exc:
-        say("stopped", "yellow", f"{exc}; every finished rollout is stored; resume with: {resume_hint(run.run_id, db, again)}")
+        say("stopped", "yellow", f"{exc}; every finished rollout is stored; resume with: "
+            f"{resume_hint(held[0][0].run_id, db, again)}")
         raise typer.Exit(1)
     except loop.RunAborted as exc:
         say("aborted", "red", f"{exc}\nthe rollout is stored as aborted and was not learned from; "
-            f"when the fault is cleared, resume with:\n  {resume_hint(run.run_id, db, again)}")
+            f"when the fault is cleared, resume with:\n  {resume_hint(held[0][0].run_id, db, again)}")
         raise typer.Exit(1)
-    if as_json:
-        print_json(run_doc(finished))
-    print_summary(store, finished, db, time.monotonic() - started, again)
 
 
 def print_summary(store: RolloutStore, run, db: str | None, elapsed: float, again: list[str]) -> None:
@@ -162,19 +153,11 @@ def learn(
     as_json: JsonOpt = False,
 ) -> None:
     """Start a learning run from an experiment file and execute its rollouts."""
-    experiment = load_experiment(file)
     every_s()  # a bad EVOPOL_PROGRESS_EVERY is refused before the run exists, not after
-    check_pool_args(workers, backend, address)
     pause = Pause()
-    # Built before the run is created: a bad entry leaves no run behind.
-    task = _robot_task(experiment, robot, yes, workers, pause, str(file)) or make_task(experiment)
-    workers = useful_workers(workers, experiment.learner.batch_size, "rollout",
-                             f"learner.batch_size = {experiment.learner.batch_size}")
-    check_before_runs(backend=backend, robot=robot)
-    check_store_folder(db)
-    with RolloutStore(db) as store:
-        run = loop.start_run(store, experiment, seed=seed, name=name, source=os.path.abspath(file), task=task)
-        _drive(store, run, rollouts, db, as_json, workers, backend, address, task, pause, robot)
+    _drive(partial(api.learn, file, db=db, seed=seed, name=name, rollouts=rollouts, workers=workers, backend=backend,
+                   address=address, robot=robot, operator=_operator(robot, yes, pause)), rollouts, db, as_json,
+           backend, address, robot, pause)
 
 
 def resume(
@@ -190,18 +173,10 @@ def resume(
     as_json: JsonOpt = False,
 ) -> None:
     """Continue an interrupted run exactly where its last stored rollout left it."""
-    with RolloutStore(db, create=False) as store:
-        info = store.get_run(run)
-        runs.check_resumable(info)
-        check_pool_args(workers, backend, address)
-        pause = Pause()
-        task = _robot_task(runs.experiment_of(info), robot, yes, workers, pause, f"run {info.run_id} ({info.name})") \
-            or api.resumable_task(store, info, allow_changed_task=allow_changed_task)
-        batch = runs.experiment_of(info).learner.batch_size
-        workers = useful_workers(workers, batch, "rollout", f"learner.batch_size = {batch}")
-        check_before_runs(backend=backend, robot=robot)
-        info = store.get_run(info.run_id)  # its config records an allowed change
-        _drive(store, info, rollouts, db, as_json, workers, backend, address, task, pause, robot)
+    pause = Pause()
+    _drive(partial(api.resume, run, db=db, rollouts=rollouts, workers=workers, backend=backend, address=address,
+                   allow_changed_task=allow_changed_task, robot=robot, operator=_operator(robot, yes, pause)),
+           rollouts, db, as_json, backend, address, robot, pause)
 
 
 def compare(
@@ -230,28 +205,25 @@ def compare(
     unknown = sorted(set(chosen) - set(VARIANTS))
     if unknown or not chosen:
         raise BadInput(f"--variants: unknown {unknown or 'empty'}; choose from {', '.join(VARIANTS)}")
-    check_before_runs(variants=chosen, backend=backend)
-    check_store_folder(db)
     kind = "study" if swept else "compare"
-    group_name = group or f"{experiment.name or experiment.task.kind}-{kind}-{int(time.time() * 1000)}"
+    group_name = group or default_group(experiment, study=bool(swept))
     per_run = experiment.learner.n_rollouts
     sizes = {v: (sweep_points, 1) if v == "sweep" else (per_run, seeds) for v in chosen}
     n_points = len(study_points(swept)) if swept else 1
     n_runs = n_points * sum(k for _, k in sizes.values())
     check_pool_args(workers, backend, address)
-    workers = useful_workers(workers, n_runs, "run", f"the comparison has {n_runs}")
+    workers = api.fit_workers(workers, n_runs, "run", f"the comparison has {n_runs}", warn)
     hint = compare_hint(file, group_name, seeds, seed_base, chosen, sweep_points, db, sweep_param,
                         pool_options(workers, backend, address))
-    with RolloutStore(db) as store, progress(n_points * sum(n * k for n, k in sizes.values()), kind) as bar:
+    with progress(n_points * sum(n * k for n, k in sizes.values()), kind) as bar:
         def tick(variant: str, seed: int, ev: loop.RolloutEvent) -> None:
             bar.advance(1, f"{variant} seed {seed}")
 
         try:
             with stops_as_ctrl_c():
-                doc = run_comparison(store, experiment, seeds=seeds, seed_base=seed_base,
-                                     source=os.path.abspath(file), on_rollout=tick,
-                                     workers=workers, backend=backend, address=address, variants=chosen,
-                                     sweep_points=sweep_points, group=group_name, sweep_params=swept)
+                doc = api.compare(file, db=db, seeds=seeds, seed_base=seed_base, on_rollout=tick, workers=workers,
+                                  backend=backend, address=address, variants=chosen, sweep_points=sweep_points,
+                                  group=group_name, sweep_params=swept)
         except KeyboardInterrupt as exc:
             err.print(f"{stopped_by(exc)}: every finished rollout is stored; continue the comparison with:\n  {hint}",
                       highlight=False)

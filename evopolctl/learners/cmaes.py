@@ -19,16 +19,13 @@ import math
 import numpy as np
 
 from evopolctl.errors import EvopolError
+from evopolctl.extras import import_extra
 from evopolctl.learners.power import Candidate, EliteEntry
 from evopolctl.policy import SplinePolicy
 
 
 def _cma():
-    try:
-        import cma
-    except ImportError:
-        raise EvopolError("the CMA-ES baseline needs the `cma` package: pip install 'evopolctl[cma]'") from None
-    return cma
+    return import_extra("cma", "the CMA-ES baseline")
 
 
 class CMAES:

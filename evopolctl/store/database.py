@@ -113,6 +113,21 @@ def sqlite_path(url: URL) -> Path | None:
     return None if database.startswith("file:") else Path(database)
 
 
+
+def check_folder(db: str | None) -> None:
+    """Refuse a ``--db`` (or ``EVOPOL_DB``) SQLite path whose folder does not exist: a typo is
+    not a place to make folders in. Only the default store's folder (runs/) is made.
+
+    Raises
+    ------
+    StoreInputError
+        Naming the path and the missing folder.
+    """
+    given = db or os.environ.get(ENV_VAR)
+    path = sqlite_path(make_url(resolve_url(given))) if given else None
+    if path is not None and not path.parent.is_dir():
+        raise StoreInputError(f"--db {path}: there is no folder {path.parent}; check the path, or make the folder first")
+
 def describe(url: URL) -> str:
     """How messages name a database: a SQLite file's path, else the URL without password."""
     path = sqlite_path(url)
