@@ -15,7 +15,8 @@ import sys
 from pathlib import Path
 
 HERE = Path(__file__).resolve().parent
-SCRIPTS = ["bench_speed.py", "bench_store.py", "bench_learning.py", "bench_scaling.py", "bench_robot.py", "schedules.py"]
+SCRIPTS = ["bench_speed.py", "bench_store.py", "bench_groups.py", "bench_learning.py", "bench_scaling.py", "bench_robot.py",
+           "schedules.py"]
 QUICK = {"bench_speed.py", "bench_store.py", "bench_learning.py", "bench_robot.py"}  # those with a --quick option
 
 

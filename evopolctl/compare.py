@@ -117,7 +117,7 @@ def plan_runs(store: RolloutStore, experiment: Experiment, *, group: str, varian
     ``experiment`` has the point's ``overrides`` of ``study`` applied already."""
     jobs = [(variant, seed) for variant in variants
             for seed in range(seed_base, seed_base + (1 if variant == "sweep" else seeds))]
-    existing = {run.name: run for run in store.list_runs() if run.config.get("group") == group}
+    existing = {run.name: run for run in store.list_runs(group=group)}
     for variant, seed in jobs:
         run = existing.get(run_name(group, variant, seed))
         if run is not None and run.config_hash != variant_experiment(experiment, variant).config_hash():
@@ -236,8 +236,8 @@ def run_comparison(store: RolloutStore, experiment: Experiment, *, seeds: int, s
 def group_runs(store: RolloutStore, group: str) -> dict[str, list[RunInfo]]:
     """The runs of a comparison group, by variant, in seed order (fixed and evolving always present)."""
     runs: dict[str, list[RunInfo]] = {v: [] for v in VARIANTS}
-    for run in store.list_runs():
-        if run.config.get("group") == group and run.config.get("variant") in runs:
+    for run in store.list_runs(group=group):
+        if run.config.get("variant") in runs:
             runs[run.config["variant"]].append(run)
     for lst in runs.values():
         lst.sort(key=lambda r: r.seed)

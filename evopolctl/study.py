@@ -42,8 +42,15 @@ METRICS: dict[str, Callable[[Rollout], float]] = {
 
 
 def study_names(store: RolloutStore) -> list[str]:
-    """The studies of the store, in the order their first runs were created."""
-    return list(dict.fromkeys(run.config["study"] for run in store.list_runs() if run.config.get("study")))
+    """The studies of the store, in the order their first runs were created (read from the
+    runs of the groups that can be a study's point: :func:`~evopolctl.compare.point_group`)."""
+    return list(dict.fromkeys(run.config["study"] for group in store.groups() if ":" in group
+                              for run in store.list_runs(group=group)[:1] if run.config.get("study")))
+
+
+def study_runs(store: RolloutStore, study: str) -> list[RunInfo]:
+    """The runs of ``study``, oldest first: those of its point groups (``STUDY:...``)."""
+    return [run for run in store.list_runs(group_prefix=f"{study}:") if run.config.get("study") == study]
 
 
 def study_groups(store: RolloutStore, study: str) -> list[tuple[dict, str]]:
@@ -55,9 +62,8 @@ def study_groups(store: RolloutStore, study: str) -> list[tuple[dict, str]]:
         No run of the store belongs to ``study``; the message names the studies there are.
     """
     seen: dict[str, dict] = {}
-    for run in store.list_runs():
-        if run.config.get("study") == study and run.config["group"] not in seen:
-            seen[run.config["group"]] = run.config["overrides"]
+    for run in study_runs(store, study):
+        seen.setdefault(run.group, run.config["overrides"])
     if not seen:
         names = study_names(store)
         raise StudyNotFound(f"no study {study!r} in the store; "
@@ -70,13 +76,13 @@ def list_studies(store: RolloutStore) -> list[dict]:
     """Each study: its name, swept settings (path -> values, in order) and run counts."""
     docs = []
     for name in study_names(store):
-        runs = [run for run in store.list_runs() if run.config.get("study") == name]
+        runs = study_runs(store, name)
         swept: dict[str, list] = {}
         for run in runs:
             for path, value in run.config["overrides"].items():
                 if value not in swept.setdefault(path, []):
                     swept[path].append(value)
-        docs.append({"study": name, "swept": swept, "n_points": len({run.config["group"] for run in runs}),
+        docs.append({"study": name, "swept": swept, "n_points": len({run.group for run in runs}),
                      "n_runs": len(runs), "n_finished": sum(run.status is RunStatus.FINISHED for run in runs)})
     return docs
 

@@ -257,10 +257,9 @@ def resonance_band(params: WalkingTaskParams, heights: tuple[float, float]) -> t
 
 def baseline_runs(store: RolloutStore, run: RunInfo) -> dict[str, list[RunInfo]]:
     """The runs to compare ``run`` with: its comparison group, or else sweeps of the same experiment."""
-    group = run.config.get("group")
-    if group:
-        return {v: lst for v, lst in group_runs(store, group).items() if lst}
-    sweeps = [r for r in store.list_runs() if r.config.get("variant") == "sweep" and r.config_hash == run.config_hash]
+    if run.group:
+        return {v: lst for v, lst in group_runs(store, run.group).items() if lst}
+    sweeps = [r for r in store.list_runs(config_hash=run.config_hash) if r.config.get("variant") == "sweep"]
     return {"sweep": sweeps[-1:]} if sweeps else {}
 
 

@@ -24,7 +24,7 @@ from datetime import datetime, timezone
 from typing import Any
 
 import numpy as np
-from sqlalchemy import Select, bindparam, case, delete, event, insert, or_, select, update
+from sqlalchemy import Select, bindparam, case, delete, event, func, insert, or_, select, update
 from sqlalchemy.exc import IntegrityError, OperationalError, SQLAlchemyError
 from sqlalchemy.orm import Session, sessionmaker
 
@@ -287,6 +287,8 @@ class RolloutStore:
         tags: Mapping[str, str] | None = None,
         name: str | None = None,
         since: datetime | None = None,
+        group_prefix: str | None = None,
+        config_hash: str | None = None,
     ) -> list[RunInfo]:
         """The runs that pass every filter given, oldest first (no filter: all runs).
 
@@ -295,13 +297,18 @@ class RolloutStore:
         status
             Any of these statuses, as read (a ``running`` run whose holder died is ``interrupted``).
         task, group
-            This task name; this comparison group.
+            This task name; this comparison group (the indexed ``group_name`` column: only
+            the matching runs are read).
         tags
             Every one of these ``key: value`` tags.
         name
             A shell-style pattern (``*``, ``?``, ``[...]``) the whole name matches, case-sensitive.
         since
             Created at or after this moment (a naive datetime is taken as UTC).
+        group_prefix
+            A group whose name starts with this, case-sensitive (a study's points: ``STUDY:``).
+        config_hash
+            Learned from the experiment of this :meth:`~evopolctl.config.Experiment.config_hash`.
         """
         query = select(RunModel).order_by(RunModel.id)
         wanted = {_enum(RunStatus, v, "run status") for v in status}
@@ -309,17 +316,29 @@ class RolloutStore:
             query = query.where(RunModel.task == task)
         if group is not None:
             query = query.where(RunModel.group_name == group)
+        if group_prefix is not None:  # LIKE is case-blind in SQLite: the exact test follows
+            query = query.where(RunModel.group_name.startswith(group_prefix, autoescape=True))
+        if config_hash is not None:
+            query = query.where(RunModel.config_hash == config_hash)
         for key, value in (tags or {}).items():
             query = query.where(RunModel.id.in_(
                 select(RunTagModel.run_id).where(RunTagModel.key == key, RunTagModel.value == value)))
         if since is not None:
             query = query.where(RunModel.created_at >= _utc(since))
         with self._session() as s:
-            rows = [row for row in s.scalars(query) if name is None or fnmatch.fnmatchcase(row.name, name)]
+            rows = [row for row in s.scalars(query) if (name is None or fnmatch.fnmatchcase(row.name, name))
+                    and (group_prefix is None or row.group_name.startswith(group_prefix))]
             tags_of = self._tags(s, [row.id for row in rows])
             runs = [_run_info(row, tags_of.get(row.id, {})) for row in rows]
         # the status a reader sees depends on the lease, so it is filtered after reading
         return [run for run in runs if not wanted or run.status in wanted]
+
+    def groups(self) -> list[str]:
+        """The comparison groups of the store, in the order of their first runs (one column is read)."""
+        query = (select(RunModel.group_name).where(RunModel.group_name.is_not(None))
+                 .group_by(RunModel.group_name).order_by(func.min(RunModel.id)))
+        with self._session() as s:
+            return list(s.scalars(query))
 
     def rename_run(self, run_id: int, name: str) -> RunInfo:
         """Give a run another name; its id, rollouts and everything else stay.
