@@ -6,7 +6,7 @@ A SQLite store gets ``--runs`` runs of runs/function.toml (the config document
 evopolctl.loop.start_run stores), in comparison groups of 20 runs each (fixed and evolving
 over 10 seeds), and one 4-point study. Timed, median of ``--repeat`` calls each:
 
-- ``group_runs``: :func:`evopolctl.compare.group_runs` (what ``compare``, ``report`` and
+- ``group_runs``: :func:`evopolctl.groups.group_runs` (what ``compare``, ``report`` and
   ``study`` call per group) through the store's indexed ``group_name`` column, against
   ``before``: the code of main before, which read and JSON-decoded every run of the store
   and kept those whose ``config["group"]`` matched;
@@ -27,7 +27,7 @@ from pathlib import Path
 
 from bench_store import merge_results
 
-from evopolctl.compare import group_runs
+from evopolctl.groups import group_runs
 from evopolctl.config import load_experiment
 from evopolctl.loop import start_run
 from evopolctl.store import RolloutStore

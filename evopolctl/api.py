@@ -21,7 +21,8 @@ from pathlib import Path
 from typing import Any, Callable, Iterator
 
 from evopolctl import loop, runs
-from evopolctl.compare import DEFAULT_VARIANTS, SweepParam, run_comparison
+from evopolctl.compare import SweepParam, run_comparison
+from evopolctl.groups import DEFAULT_VARIANTS
 from evopolctl.config import Experiment, PythonTaskParams, load_experiment, validate_experiment
 from evopolctl.errors import BadInput, ResumeRefused
 from evopolctl.extras import check_before_runs

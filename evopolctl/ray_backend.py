@@ -1,7 +1,7 @@
 """The Ray backend of :mod:`evopolctl.workers` (optional extra ``ray``).
 
 A pool of Ray actors, each holding what an initializer built once (a task, say), behind the
-same small interface as the local pool (:class:`evopolctl.workers.Pool`), so the rest of
+same small interface as the local pool (:class:`evopolctl.pool.Pool`), so the rest of
 evopolctl sees one kind of pool whatever runs it.
 """
 
@@ -11,7 +11,7 @@ import time
 from typing import Any, Callable, Hashable, Iterator
 
 from evopolctl.extras import import_extra
-from evopolctl.workers import Event
+from evopolctl.pool import Event
 
 
 def _ray():
@@ -26,7 +26,7 @@ class _Done:
 
 
 class RayPool:
-    """``workers`` Ray actors behind :class:`evopolctl.workers.Pool`: each runs one generator
+    """``workers`` Ray actors behind :class:`evopolctl.pool.Pool`: each runs one generator
     job at a time and streams what it yields (a Ray generator).
 
     The actors only compute: the driver, which holds the runs, commits what they send. They
@@ -73,7 +73,11 @@ class RayPool:
         actor = self._idle.pop()
         self._running[actor.run.remote(job, *args)] = (key, actor)
 
-    def next(self, timeout: float | None = None) -> Event | None:
+    def next(self) -> Event:
+        return self._next(None)
+
+    def _next(self, timeout: float | None) -> Event | None:
+        """The next event of a running job, or None when ``timeout`` seconds pass without one."""
         ready, _ = self._ray.wait(list(self._running), num_returns=1, timeout=timeout)
         if not ready:
             return None
@@ -101,7 +105,7 @@ class RayPool:
         # An actor cannot be told to stop mid-job: what is ready now is all that is kept.
         deadline = time.monotonic() + grace
         while self._running:
-            event = self.next(timeout=max(deadline - time.monotonic(), 0.0))
+            event = self._next(max(deadline - time.monotonic(), 0.0))
             if event is None:
                 break
             if event.kind == "item":

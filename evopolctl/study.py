@@ -18,7 +18,7 @@ from typing import Any, Callable
 import numpy as np
 
 from evopolctl.config import WalkingTaskParams
-from evopolctl.compare import energy_summary, group_runs, summarize, walked
+from evopolctl.groups import energy_summary, group_runs, summarize, walked
 from evopolctl.errors import StudyNotFound
 from evopolctl.runs import experiment_of, on_this_model
 from evopolctl.sim.params import Controller
@@ -102,7 +102,7 @@ def summarize_study(store: RolloutStore, study: str) -> dict:
     - ``modes``: the robot's lightly damped linear modes at the point's settings
       (:func:`lightly_damped_modes`); none for a study learned on another version of the model.
 
-    Another task's point has ``comparison``: :func:`evopolctl.compare.summarize` without the
+    Another task's point has ``comparison``: :func:`evopolctl.groups.summarize` without the
     per-rollout curves.
     """
     return {"study": study, "points": [_point(store, overrides, group) for overrides, group in study_groups(store, study)]}

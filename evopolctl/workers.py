@@ -34,7 +34,7 @@ from collections import deque
 from dataclasses import dataclass
 from enum import Enum
 from itertools import count
-from typing import Any, Callable, Hashable, Iterator, Protocol
+from typing import Any, Callable, Hashable, Iterator
 
 import numpy as np
 
@@ -44,6 +44,7 @@ from evopolctl.learners.power import Candidate
 from evopolctl.loop import (HeldRun, RolloutEvent, RunStopped, Standing, Step, evaluate, evaluate_serially,
                             learner_at, learning_steps, standing)
 from evopolctl.policy import SplinePolicy
+from evopolctl.pool import Event, Pool
 from evopolctl.runs import experiment_of
 from evopolctl.store.domain import RunInfo
 from evopolctl.store.errors import RolloutIndexConflict
@@ -65,36 +66,6 @@ class Backend(str, Enum):
 class WorkerLost(RunStopped):
     """A worker died (killed, out of memory): every finished rollout is stored, the run is
     left ``interrupted``, and the command stops for ``resume``."""
-
-
-@dataclass(frozen=True)
-class Event:
-    """What a pool reports of a job: ``item`` (a value the job yielded), ``done`` (the job's
-    return value), ``error`` (the exception it raised) or ``lost`` (its worker died: a message)."""
-
-    key: Hashable
-    kind: str
-    value: Any
-
-
-class Pool(Protocol):
-    """Workers that run generator jobs and report each yielded value as it comes."""
-
-    def idle(self) -> int:
-        """Workers without a job."""
-
-    def size(self) -> int:
-        """Workers still alive."""
-
-    def submit(self, key: Hashable, job: Callable[..., Iterator], *args: Any) -> None:
-        """Start ``job(*args)`` on an idle worker; its events carry ``key``."""
-
-    def next(self) -> Event:
-        """Wait for the next event of a running job."""
-
-    def stop(self, grace: float) -> Iterator[Event]:
-        """Stop every worker: the events of what they finish within ``grace`` seconds, then
-        none is left running."""
 
 
 # ----------------------------------------------------------------------------------------

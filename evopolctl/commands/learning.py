@@ -17,7 +17,8 @@ from evopolctl import api, loop, runs
 from evopolctl.commands.common import (DbOpt, JsonOpt, err, print_json, resume_hint, run_doc, say,
                                        with_db)
 from evopolctl.commands.progress import Pause, clock, every_s, progress
-from evopolctl.compare import DEFAULT_VARIANTS, VARIANTS, default_group, parse_sweep_param, study_points
+from evopolctl.compare import default_group, parse_sweep_param, study_points
+from evopolctl.groups import DEFAULT_VARIANTS, VARIANTS
 from evopolctl.config import MAX_SEED, MAX_SEEDS, MAX_SWEEP_POINTS, load_experiment
 from evopolctl.errors import BadInput, Terminated, interrupt_exit_code
 from evopolctl.headline import headline

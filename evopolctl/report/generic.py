@@ -12,7 +12,7 @@ from pathlib import Path
 
 import numpy as np
 
-from evopolctl.compare import group_runs, summarize
+from evopolctl.groups import group_runs, summarize
 from evopolctl.report import figures
 from evopolctl.store.domain import Rollout, RunInfo
 from evopolctl.store.store import RolloutStore

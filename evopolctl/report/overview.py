@@ -13,7 +13,7 @@ import json
 from collections.abc import Callable
 from pathlib import Path
 
-from evopolctl.compare import summarize
+from evopolctl.groups import summarize
 from evopolctl.errors import EvopolError
 from evopolctl.report.summary import build_report, html_table, link, page
 from evopolctl.store.domain import RunInfo

@@ -13,7 +13,7 @@ from pathlib import Path
 
 import numpy as np
 
-from evopolctl.compare import DEFAULT_VARIANTS, group_runs, reward_matrix, summarize
+from evopolctl.groups import DEFAULT_VARIANTS, group_runs, reward_matrix, summarize
 from evopolctl.jsondoc import dumps
 from evopolctl.runs import experiment_of
 from evopolctl.report import figures

@@ -20,7 +20,7 @@ from matplotlib.patches import Polygon, Rectangle  # noqa: E402
 from scipy.spatial import ConvexHull  # noqa: E402
 
 from evopolctl.coman import GEOMETRY, JOINT_NAMES, SAGITTAL_JOINTS, SEA_JOINTS  # noqa: E402
-from evopolctl.compare import energy_summary, group_runs  # noqa: E402
+from evopolctl.groups import energy_summary, group_runs  # noqa: E402
 from evopolctl.config import WalkingTaskParams  # noqa: E402
 from evopolctl.policy import SplinePolicy  # noqa: E402
 from evopolctl.report.figures import COLOURS, save_figure  # noqa: E402

@@ -9,7 +9,7 @@ from pathlib import Path
 
 import pytest
 
-from evopolctl.compare import VARIANTS
+from evopolctl.groups import VARIANTS
 from evopolctl.report.figures import COLOURS
 
 CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")

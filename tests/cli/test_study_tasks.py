@@ -2,7 +2,7 @@
 
 import json
 
-from evopolctl.compare import summarize
+from evopolctl.groups import summarize
 from evopolctl.store.store import RolloutStore
 
 

@@ -84,7 +84,7 @@ def test_rewards_that_would_underflow_stay_positive(tmp_path):
 
 
 def test_a_comparison_summary_counts_told_rollouts_only_and_skips_runs_not_started(tmp_path):
-    from evopolctl.compare import summarize
+    from evopolctl.groups import summarize
     from evopolctl.config import ScheduleKind
 
     exp = Experiment(learner=LearnerParams(n_iter=8))

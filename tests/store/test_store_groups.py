@@ -3,7 +3,7 @@ group, group-name prefix and experiment hash, and what compare, study and report
 
 from __future__ import annotations
 
-from evopolctl.compare import group_runs
+from evopolctl.groups import group_runs
 from evopolctl.study import study_groups, study_names
 
 

@@ -5,7 +5,8 @@ import math
 import numpy as np
 import pytest
 
-from evopolctl.compare import run_comparison, summarize
+from evopolctl.compare import run_comparison
+from evopolctl.groups import summarize
 from evopolctl.learners.sweep import ConstantSweep
 from evopolctl.config import validate_experiment
 from evopolctl.learners.cmaes import CMAES
