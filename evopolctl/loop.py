@@ -21,14 +21,15 @@ import signal
 import threading
 import time
 from dataclasses import dataclass
-from typing import Any, Callable, Iterable, Iterator, Mapping, Protocol
+from typing import Any, Callable, Iterable, Iterator, Mapping
 
 import numpy as np
 
 from evopolctl.config import Experiment
 from evopolctl.errors import EvopolError, ResumeRefused, RolloutAborted, RunNotFound, StoreError
-from evopolctl.learners.power import Candidate, EliteEntry, PoWER
-from evopolctl.learners.schedules import Progress, initial_resolution, next_resolution
+from evopolctl.learners.base import Candidate, Capability, Learner
+from evopolctl.learners.power import PoWER
+from evopolctl.learners.schedules import initial_resolution, next_resolution
 from evopolctl.learners.sweep import ConstantSweep
 from evopolctl.policy import SplinePolicy
 from evopolctl.runs import experiment_of, run_config
@@ -69,42 +70,31 @@ class RolloutEvent:
     resolution: int
 
 
-def new_learner(experiment: Experiment, task: Task, seed: int) -> PoWER:
-    """A fresh learner for ``experiment`` at its schedule's initial resolution."""
+def learner_class(variant: str | None) -> type[Learner]:
+    """The learner of a comparison's ``variant`` (None: a plain run): PoWER, or a baseline."""
+    if variant == "cma":
+        from evopolctl.learners.cmaes import CMAES
+
+        return CMAES
+    return ConstantSweep if variant == "sweep" else PoWER
+
+
+def make_learner(variant: str | None, experiment: Experiment, task: Task, seed: int,
+                 sweep_points: int = SWEEP_POINTS) -> Learner:
+    """A fresh learner of ``variant``: PoWER at the schedule's initial resolution; CMA-ES at
+    ``knots_to`` knots with PoWER's budget; the sweep's ``sweep_points`` constants."""
     lp = experiment.learner
-    k = initial_resolution(experiment.schedule)
+    cls = learner_class(variant)
+    k = initial_resolution(experiment.schedule) if cls is PoWER else experiment.schedule.knots_to
     initial = task.initial(k) if lp.initial is None else lp.initial
-    return PoWER(seed=seed, n_iter=lp.n_iter, sigma=lp.sigma, variance=lp.variance, decay=lp.decay,
-                 initial=initial, n_knots=k, dims=task.dims, cyclic=task.cyclic, batch_size=lp.batch_size)
-
-
-class Learner(Protocol):
-    """What the loop needs of a learner: PoWER's ask/tell shape (:mod:`evopolctl.learners`)."""
-
-    n_rollouts: int
-    done: bool
-    resolution: int
-    best: EliteEntry | None
-
-    def ask_batch(self) -> list[Candidate]: ...
-
-    def tell(self, candidate: Candidate, reward: float, stored_as: int | None = None) -> bool: ...
-
-    def state(self) -> dict: ...
-
-
-def baseline_learner(variant: str, experiment: Experiment, task: Task, seed: int,
-                     sweep_points: int = SWEEP_POINTS) -> Learner:
-    """The learner of a ``cma`` or ``sweep`` run (CMA-ES at ``knots_to`` knots, PoWER's budget)."""
-    lp, k = experiment.learner, experiment.schedule.knots_to
-    initial = task.initial(k) if lp.initial is None else lp.initial
-    if variant == "sweep":
+    if cls is PoWER:
+        return PoWER(seed=seed, n_iter=lp.n_iter, sigma=lp.sigma, variance=lp.variance, decay=lp.decay,
+                     initial=initial, n_knots=k, dims=task.dims, cyclic=task.cyclic, batch_size=lp.batch_size)
+    if cls is ConstantSweep:
         first = float(np.mean(initial))  # the initial policy's constant (every task starts constant)
         return ConstantSweep(sweep_points, first, 3 if task.cyclic else 2, task.dims, task.cyclic)
-    from evopolctl.learners.cmaes import CMAES
-
-    return CMAES(seed=seed, n_rollouts=lp.n_rollouts, initial=initial, n_knots=k, dims=task.dims,
-                 sigma0=lp.cma_sigma0 or math.sqrt(lp.variance), cyclic=task.cyclic)
+    return cls(seed=seed, n_rollouts=lp.n_rollouts, initial=initial, n_knots=k, dims=task.dims,
+               sigma0=lp.cma_sigma0 or math.sqrt(lp.variance), cyclic=task.cyclic)
 
 
 @dataclass(frozen=True)
@@ -115,30 +105,38 @@ class Standing:
 
     run: RunInfo
     next_index: int                  # the store's next rollout index (ahead of the learner's after aborts)
-    state: dict | None               # PoWER: the latest stored learner state (None: a fresh run)
-    told: tuple[Rollout, ...] = ()   # baselines: the stored told rollouts, replayed
+    state: dict | None               # the latest stored learner state (None: a fresh run)
+    told: tuple[Rollout, ...] = ()   # a learner that replays: the stored told rollouts
 
 
 def standing(store: RolloutStore, run: RunInfo) -> Standing:
     """What :func:`learner_at` needs of ``run``, read from the store."""
     n_rollouts = store.get_run(run.run_id).n_rollouts
-    if run.config.get("variant") in BASELINES:
-        return Standing(run, n_rollouts, None, tuple(store.rollouts(run.run_id, told=True)))
-    return Standing(run, n_rollouts, store.latest_state(run.run_id))
+    state = store.latest_state(run.run_id)
+    if learner_class(run.config.get("variant")).capabilities & Capability.RESTORES:
+        return Standing(run, n_rollouts, state)
+    return Standing(run, n_rollouts, state, tuple(store.rollouts(run.run_id, told=True)))
 
 
 def learner_at(where: Standing, experiment: Experiment, task: Task) -> Learner:
     """The learner of a run where its last stored rollout left it.
 
-    PoWER restores its stored state. The baselines resume by replay: a new learner with the
-    run's seed is asked again and told each stored reward, which must ask for the stored
-    policies, bit for bit (else :class:`ResumeRefused`).
+    A learner that restores (:attr:`~evopolctl.learners.base.Capability.RESTORES`: PoWER) is
+    rebuilt from its stored state. Any other resumes by replay: a new learner with the run's
+    seed is asked again and told each stored reward, which must ask for the stored policies,
+    bit for bit, under the same third-party optimizer as the stored state names (else
+    :class:`ResumeRefused`).
     """
     run = where.run
     variant = run.config.get("variant")
-    if variant not in BASELINES:
-        return PoWER.from_state(where.state) if where.state else new_learner(experiment, task, run.seed)
-    learner = baseline_learner(variant, experiment, task, run.seed, run.config.get("sweep_points") or SWEEP_POINTS)
+    learner = make_learner(variant, experiment, task, run.seed, run.config.get("sweep_points") or SWEEP_POINTS)
+    if learner.capabilities & Capability.RESTORES:
+        return type(learner).from_state(where.state) if where.state else learner
+    stored_with = (where.state or {}).get("replays")
+    if where.told and stored_with is not None and stored_with != learner.replays:
+        raise ResumeRefused(f"run {run.run_id} ({run.name}): its {variant} rollouts were made by {stored_with}; this "
+                            f"environment has {learner.replays}, whose replay may ask for other policies; install "
+                            f"{stored_with.replace(' ', '==')} to resume it")
     for stored in where.told:
         (candidate,) = learner.ask_batch()
         if not np.array_equal(_stored_knots(candidate.params), stored.knots):
@@ -209,17 +207,16 @@ def _record(candidate: Candidate, outcome: Outcome, duration: float, stored_as: 
 
 def tell_and_grow(learner: Learner, experiment: Experiment, candidate: Candidate, outcome: Outcome,
                   duration: float, stored_as: int | None = None) -> tuple[RolloutRecord, list[Reparametrization]]:
-    """Tell one executed rollout and, when that completed a PoWER iteration, apply the schedule
-    (the baselines learn at one resolution).
+    """Tell one executed rollout and, when that completed an iteration of a learner that grows
+    (:attr:`~evopolctl.learners.base.Capability.GROWS`), apply the schedule (the baselines
+    learn at one resolution).
 
     ``stored_as`` is the rollout's index in the store (default: the candidate's). Returns
     what the store records with the learner's new state.
     """
     regrown = []
-    if learner.tell(candidate, outcome.reward, stored_as) and isinstance(learner, PoWER):
-        target = next_resolution(experiment.schedule, Progress(
-            iteration=learner.iterations_done + 1, n_iter=learner.n_iter, resolution=learner.resolution,
-            last_grown=learner.last_grown, best_history=tuple(learner.best_history)))
+    if learner.tell(candidate, outcome.reward, stored_as) and learner.capabilities & Capability.GROWS:
+        target = next_resolution(experiment.schedule, learner.progress())
         regrown = [
             Reparametrization(rollout_index=g.rollout_index, resolution=g.resolution,
                               knots=_stored_knots(g.params),

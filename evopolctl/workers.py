@@ -40,7 +40,7 @@ import numpy as np
 
 from evopolctl.config import Experiment
 from evopolctl.errors import BadInput, EvopolError
-from evopolctl.learners.power import Candidate
+from evopolctl.learners.base import Candidate
 from evopolctl.loop import (HeldRun, RolloutEvent, RunStopped, Standing, Step, evaluate, evaluate_serially,
                             learner_at, learning_steps, standing)
 from evopolctl.policy import SplinePolicy

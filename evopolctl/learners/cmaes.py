@@ -8,8 +8,9 @@ energy itself up to a factor). Samples are clipped to [0, 1] like PoWER's, and a
 policy's last knot is tied to its first (CMA-ES sees only the free knots).
 
 ``cma`` keeps its own random state, so the stored state is for inspection only: a CMA-ES run
-resumes by replay (:func:`evopolctl.loop.replay`): a new learner with the run's seed is asked
-and told the stored rewards again, which re-creates the same generations exactly.
+resumes by replay (:func:`evopolctl.loop.learner_at`): a new learner with the run's seed is
+asked and told the stored rewards again, which re-creates the same generations exactly, under
+the same version of ``cma`` (each stored state records it; another one is refused).
 """
 
 from __future__ import annotations
@@ -20,7 +21,7 @@ import numpy as np
 
 from evopolctl.errors import EvopolError
 from evopolctl.extras import import_extra
-from evopolctl.learners.power import Candidate, EliteEntry
+from evopolctl.learners.base import Candidate, Capability, EliteEntry, check_not_done, check_reward, check_told
 from evopolctl.policy import SplinePolicy
 
 
@@ -29,7 +30,8 @@ def _cma():
 
 
 class CMAES:
-    """CMA-ES over D splines of K knots each, values in [0, 1].
+    """CMA-ES over D splines of K knots each, values in [0, 1] (a
+    :class:`~evopolctl.learners.base.Learner` of one resolution that resumes by replay).
 
     Parameters
     ----------
@@ -47,6 +49,8 @@ class CMAES:
         Samples per generation [default: cma's 4 + 3 ln(n)].
     """
 
+    capabilities = Capability.NONE
+
     def __init__(self, *, seed: int, n_rollouts: int, initial: float | np.ndarray, n_knots: int, dims: int = 1,
                  sigma0: float = 0.1, cyclic: bool = False, popsize: int | None = None):
         if n_rollouts < 3:
@@ -58,7 +62,9 @@ class CMAES:
         opts = {"seed": int(seed) + 1, "bounds": [0.0, 1.0], "verbose": -9}
         if popsize is not None:
             opts["popsize"] = int(popsize)
-        self.es = _cma().CMAEvolutionStrategy(x0.reshape(-1).tolist(), float(sigma0), opts)
+        cma = _cma()
+        self.replays = f"cma {cma.__version__}"  # what the replay of this run depends on
+        self.es = cma.CMAEvolutionStrategy(x0.reshape(-1).tolist(), float(sigma0), opts)
         self.initial = self._full(x0.reshape(-1))
         self._n_rollouts = int(n_rollouts)
         self.n_told = 0
@@ -86,8 +92,7 @@ class CMAES:
 
     def ask(self) -> Candidate:
         """The next rollout (the same one again until it is told)."""
-        if self.done:
-            raise EvopolError("the run is complete: no rollout left to ask for")
+        check_not_done(self)
         if self._pending is not None:
             return self._pending
         index = self.n_told
@@ -114,10 +119,8 @@ class CMAES:
 
         ``stored_as``: the rollout's store index (the best refers to it). Returns False: there
         is no schedule to apply."""
-        if self._pending is None or candidate.index != self._pending.index:
-            raise EvopolError("tell() must answer the last ask()")
-        if not (math.isfinite(reward) and reward > 0.0):
-            raise EvopolError(f"rewards must be positive; rollout {candidate.index} returned {reward!r}")
+        check_told(self.n_told, self._pending, candidate)
+        check_reward("CMA-ES", candidate, reward)
         self._pending = None
         self.n_told += 1
         if self.best is None or reward > self.best.reward:
@@ -134,6 +137,7 @@ class CMAES:
         """What a rollout's stored state shows of CMA-ES (for inspection; resuming replays)."""
         return {
             "algorithm": "cma",
+            "replays": self.replays,
             "n_told": self.n_told,
             "n_rollouts": self._n_rollouts,
             "mean": self._full(self.es.mean).tolist(),

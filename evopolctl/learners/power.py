@@ -23,12 +23,12 @@ stored with each rollout.
 
 from __future__ import annotations
 
-import math
-from dataclasses import dataclass
-
 import numpy as np
 
 from evopolctl.errors import EvopolError
+from evopolctl.learners.base import (Candidate, Capability, EliteEntry, Regrowth, check_not_done, check_reward,
+                                     check_told)
+from evopolctl.learners.schedules import Progress
 from evopolctl.policy import SplinePolicy, evolve, knot_positions
 
 
@@ -43,43 +43,9 @@ def exploration_noise(seed: int, index: int, shape: tuple[int, ...]) -> np.ndarr
     return rng.standard_normal(shape)
 
 
-@dataclass(frozen=True)
-class EliteEntry:
-    """A rollout in the importance-sampled set: its index, reward and parameters (D, K)."""
-
-    index: int
-    reward: float
-    params: np.ndarray
-
-
-@dataclass(frozen=True)
-class Candidate:
-    """What ``ask`` hands out: the parameters to execute, as splines and as an array."""
-
-    index: int
-    iteration: int
-    params: np.ndarray  # (D, K), in [0, 1]
-    policies: tuple[SplinePolicy, ...]
-    noiseless: bool
-    n_clipped: int
-
-    @property
-    def resolution(self) -> int:
-        return int(self.params.shape[1])
-
-
-@dataclass(frozen=True)
-class Regrowth:
-    """One re-parametrized elite entry (for the store's reparametrizations table)."""
-
-    rollout_index: int
-    resolution: int
-    params: np.ndarray
-    error: float
-
-
 class PoWER:
-    """PoWER learner over D spline policies.
+    """PoWER learner over D spline policies (a :class:`~evopolctl.learners.base.Learner` that
+    grows and restores from its state).
 
     Parameters
     ----------
@@ -103,6 +69,9 @@ class PoWER:
     batch_size : int
         Rollouts per exploring iteration; the mean and the variance change once per iteration.
     """
+
+    capabilities = Capability.GROWS | Capability.RESTORES
+    replays = None
 
     def __init__(self, *, seed: int, n_iter: int, sigma: int, variance: float, decay: float,
                  initial: float | np.ndarray, n_knots: int, dims: int = 1, cyclic: bool = False,
@@ -170,16 +139,14 @@ class PoWER:
         They all explore around the same mean, so they may run side by side; their results
         must be told in index order.
         """
-        if self.done:
-            raise EvopolError("the run is complete: no rollout left to ask for")
+        check_not_done(self)
         iteration = self.iteration_of(self.n_told)
         indices = range(self.n_told, self.n_rollouts)
         return [self._candidate(i) for i in indices if self.iteration_of(i) == iteration]
 
     def ask(self) -> Candidate:
         """The next rollout to execute. Asking twice without a tell returns the same one."""
-        if self.done:
-            raise EvopolError("the run is complete: no rollout left to ask for")
+        check_not_done(self)
         return self._candidate(self.n_told)
 
     def _candidate(self, index: int) -> Candidate:
@@ -210,10 +177,8 @@ class PoWER:
         Returns True when this completed an iteration: then the mean and the variance were
         updated, and the schedule may grow the policy.
         """
-        if candidate.index != self.n_told or self._pending.get(candidate.index) is not candidate:
-            raise EvopolError(f"tell() expects rollout {self.n_told} as asked, got rollout {candidate.index}")
-        if not (math.isfinite(reward) and reward > 0.0):
-            raise EvopolError(f"PoWER needs positive rewards; rollout {candidate.index} returned {reward!r}")
+        check_told(self.n_told, self._pending.get(candidate.index), candidate)
+        check_reward("PoWER", candidate, reward)
         del self._pending[candidate.index]
         iteration = self.iteration_of(self.n_told)
         self.n_told += 1
@@ -234,6 +199,11 @@ class PoWER:
         self.elite = elite[: self.sigma]
 
     # -- evolving parametrization -------------------------------------------------------
+
+    def progress(self) -> Progress:
+        """Where the run stands for its schedule, after the iteration just told."""
+        return Progress(iteration=self.iterations_done + 1, n_iter=self.n_iter, resolution=self.resolution,
+                        last_grown=self.last_grown, best_history=tuple(self.best_history))
 
     def grow(self, n_knots: int) -> list[Regrowth]:
         """Re-parametrize the mean, the variance and the elite to ``n_knots`` knots."""

@@ -2,14 +2,15 @@
 
 For walking it finds the best constant height: what a learned gait must beat to show that
 *varying* the height saves energy. Deterministic, so a comparison has one sweep run, not one
-per seed. Same ask/tell shape as PoWER (:mod:`evopolctl.learners.power`).
+per seed. A :class:`~evopolctl.learners.base.Learner` of one resolution that resumes by
+replay.
 """
 
 from __future__ import annotations
 
 import numpy as np
 
-from evopolctl.learners.power import Candidate, EliteEntry
+from evopolctl.learners.base import Candidate, Capability, EliteEntry, check_not_done, check_reward, check_told
 from evopolctl.policy import SplinePolicy
 
 
@@ -30,6 +31,9 @@ class ConstantSweep:
     cyclic : bool
     """
 
+    capabilities = Capability.NONE
+    replays = None
+
     def __init__(self, n: int, first: float, n_knots: int, dims: int = 1, cyclic: bool = False):
         grid = np.linspace(0.0, 1.0, n)
         self.values = np.concatenate([[first], grid[~np.isclose(grid, first)]])
@@ -37,6 +41,7 @@ class ConstantSweep:
         self.cyclic = cyclic
         self.n_told = 0
         self.best: EliteEntry | None = None
+        self._pending: Candidate | None = None
 
     @property
     def n_rollouts(self) -> int:
@@ -51,15 +56,22 @@ class ConstantSweep:
         return self.n_told >= self.n_rollouts
 
     def ask(self) -> Candidate:
-        params = np.full(self.shape, self.values[self.n_told])
-        policies = tuple(SplinePolicy(row, self.cyclic) for row in params)
-        return Candidate(self.n_told, self.n_told + 1, params, policies, True, 0)
+        """The next constant (the same one again until it is told)."""
+        check_not_done(self)
+        if self._pending is None:
+            params = np.full(self.shape, self.values[self.n_told])
+            policies = tuple(SplinePolicy(row, self.cyclic) for row in params)
+            self._pending = Candidate(self.n_told, self.n_told + 1, params, policies, True, 0)
+        return self._pending
 
     def ask_batch(self) -> list[Candidate]:
         return [self.ask()]
 
     def tell(self, candidate: Candidate, reward: float, stored_as: int | None = None) -> bool:
-        """Take a rollout's reward; returns False (there is no schedule to apply)."""
+        """Take the asked rollout's reward; returns False (there is no schedule to apply)."""
+        check_told(self.n_told, self._pending, candidate)
+        check_reward("the constant sweep", candidate, reward)
+        self._pending = None
         self.n_told += 1
         if self.best is None or reward > self.best.reward:
             self.best = EliteEntry(candidate.index if stored_as is None else stored_as, float(reward), candidate.params)

@@ -70,12 +70,12 @@ def test_a_comparison_with_every_variant_keeps_the_paper_keys(tmp_path):
 
 
 def test_the_cma_baseline_steps_with_cma_sigma0_or_powers_exploration():
-    from evopolctl.loop import baseline_learner
+    from evopolctl.loop import make_learner
     from evopolctl.tasks.function import FunctionTask
 
     doc = {"learner": {"variance": 0.04}, "schedule": {"knots_from": 4, "knots_to": 8}}
     default = validate_experiment(doc)
     tuned = validate_experiment({**doc, "learner": {"variance": 0.04, "cma_sigma0": 0.05}})
     for experiment, sigma in ((default, 0.2), (tuned, 0.05)):
-        learner = baseline_learner("cma", experiment, FunctionTask(experiment.task), 0, 21)
+        learner = make_learner("cma", experiment, FunctionTask(experiment.task), 0, 21)
         assert learner.es.sigma0 == pytest.approx(sigma)
