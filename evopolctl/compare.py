@@ -22,7 +22,7 @@ from typing import Any, Callable
 from evopolctl.config import Experiment
 from evopolctl.errors import BadInput
 from evopolctl.groups import DEFAULT_VARIANTS, VARIANTS, summarize
-from evopolctl.loop import SWEEP_POINTS, RolloutEvent, learn, start_run
+from evopolctl.loop import SWEEP_POINTS, RolloutEvent, check_knots, learn, start_run
 from evopolctl.runs import setting_table, variant_experiment, with_overrides
 from evopolctl.store.domain import RunInfo, RunStatus
 from evopolctl.store.errors import DuplicateRunName, RunLeased
@@ -115,6 +115,8 @@ def plan_runs(store: RolloutStore, experiment: Experiment, *, group: str, varian
             for seed in range(seed_base, seed_base + (1 if variant == "sweep" else seeds))]
     existing = {run.name: run for run in store.list_runs(group=group)}
     for variant, seed in jobs:
+        if task is not None:
+            check_knots(variant_experiment(experiment, variant), task)
         run = existing.get(run_name(group, variant, seed))
         if run is not None and run.config_hash != variant_experiment(experiment, variant).config_hash():
             raise BadInput(f"group {group!r}: run {run.run_id} ({run.name}) was learned from another experiment; "

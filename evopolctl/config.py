@@ -37,6 +37,9 @@ MAX_SEED = 2**63 - 1
 #: Most seeds per variant, and constant values of the sweep, that one `compare` runs.
 MAX_SEEDS = 1_000
 MAX_SWEEP_POINTS = 1_000
+#: The fewest knots of a policy, open (False) and cyclic (True): a cyclic spline's first knot
+#: is its last, so two would leave one free value (evopolctl.policy.SplinePolicy refuses fewer).
+MIN_KNOTS = {False: 2, True: 3}
 #: The tables an experiment file must have (an empty file would silently run the defaults).
 TABLES = ("learner", "schedule", "task")
 
@@ -247,13 +250,23 @@ class Experiment(_Strict):
 
     @model_validator(mode="after")
     def _enough_knots(self) -> "Experiment":
-        # A cyclic (walking) policy needs 3 knots: first = last leaves one free value otherwise.
-        least = 3 if self.task.kind == "walking" else 2
-        start = self.schedule.knots_to if self.schedule.kind is ScheduleKind.FIXED else self.schedule.knots_from
-        if start < least:
-            raise ValueError(f"the {self.task.kind} task needs at least {least} knots; "
-                             f"schedule.knots_from is {self.schedule.knots_from}")
+        # walking's policy is cyclic; a python task's is known once its code is built
+        # (evopolctl.loop.check_knots, before its run exists)
+        message = self.knots_problem(self.task.kind == "walking")
+        if message is not None:
+            raise ValueError(message)
         return self
+
+    def knots_problem(self, cyclic: bool) -> str | None:
+        """Why the schedule starts with too few knots for a policy that is ``cyclic`` or not
+        (:data:`MIN_KNOTS`), naming the field; None when it does not."""
+        fixed = self.schedule.kind is ScheduleKind.FIXED
+        field, start = ("knots_to", self.schedule.knots_to) if fixed else ("knots_from", self.schedule.knots_from)
+        least = MIN_KNOTS[cyclic]
+        if start >= least:
+            return None
+        return (f"schedule.{field} = {start}: the {self.task.kind} task's policy is {'cyclic' if cyclic else 'open'} "
+                f"and needs at least {least} knots")
 
     def config_hash(self) -> str:
         """SHA-256 of the canonical JSON of the validated experiment, the seed excluded."""

@@ -26,7 +26,7 @@ from typing import Any, Callable, Iterable, Iterator, Mapping
 import numpy as np
 
 from evopolctl.config import Experiment
-from evopolctl.errors import EvopolError, ResumeRefused, RolloutAborted, RunNotFound, StoreError
+from evopolctl.errors import ConfigError, EvopolError, ResumeRefused, RolloutAborted, RunNotFound, StoreError
 from evopolctl.learners.base import Candidate, Capability, Learner
 from evopolctl.learners.power import PoWER
 from evopolctl.learners.schedules import initial_resolution, next_resolution
@@ -146,6 +146,20 @@ def learner_at(where: Standing, experiment: Experiment, task: Task) -> Learner:
     return learner
 
 
+def check_knots(experiment: Experiment, task: Task) -> None:
+    """Refuse a schedule that starts with fewer knots than ``task``'s policy takes (a cyclic
+    policy of a python task needs 3: only its built task says it is cyclic).
+
+    Raises
+    ------
+    ConfigError
+        Naming the schedule's field, before any run exists.
+    """
+    message = experiment.knots_problem(bool(task.cyclic))
+    if message is not None:
+        raise ConfigError(message)
+
+
 def start_run(store: RolloutStore, experiment: Experiment, *, seed: int | None = None, name: str | None = None,
               source: str | None = None, group: str | None = None, variant: str | None = None,
               sweep_points: int | None = None, task: Task | None = None,
@@ -154,6 +168,8 @@ def start_run(store: RolloutStore, experiment: Experiment, *, seed: int | None =
     already, is the one the run learns (the source of a task of other code is stored).
     ``experiment`` has its ``overrides`` applied already (:func:`with_overrides`)."""
     seed = experiment.seed if seed is None else seed
+    if task is not None:
+        check_knots(experiment, task)
     config = run_config(experiment, source=source, group=group, variant=variant, sweep_points=sweep_points, task=task,
                         overrides=overrides, study=study)
     return store.create_run(name=name, task=experiment.task.kind, config=config,

@@ -17,10 +17,8 @@ from functools import cached_property
 import numpy as np
 from scipy.interpolate import CubicSpline
 
+from evopolctl.config import MIN_KNOTS
 from evopolctl.errors import BadInput
-
-#: Least number of knots per kind: a not-a-knot cubic needs 4 for a true cubic, a periodic one 3.
-MIN_KNOTS = {False: 2, True: 3}
 
 
 def knot_positions(k: int) -> np.ndarray:
