@@ -4,7 +4,6 @@ import sys
 from pathlib import Path
 
 import pytest
-from evopolctl.cli import main
 
 RUNS = Path(__file__).resolve().parents[2] / "runs"
 
@@ -30,22 +29,6 @@ def cli(*args: str, env: dict | None = None, check: int | None = 0) -> subproces
     if check is not None:
         assert proc.returncode == check, f"exit {proc.returncode}\nstdout:\n{proc.stdout}\nstderr:\n{proc.stderr}"
     return proc
-
-
-@pytest.fixture
-def run_cli(capsys):
-    """Call the CLI in this process; returns (exit code, stdout, stderr)."""
-
-    def call(*args: str) -> tuple[int, str, str]:
-        try:
-            main(list(args))
-            code = 0
-        except SystemExit as exc:
-            code = exc.code if isinstance(exc.code, int) else 1
-        captured = capsys.readouterr()
-        return code, captured.out, captured.err
-
-    return call
 
 
 @pytest.fixture(scope="session")

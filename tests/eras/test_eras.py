@@ -18,7 +18,6 @@ from pathlib import Path
 
 import pytest
 
-from evopolctl.cli import main
 from evopolctl.coman import MODEL_VERSION
 
 HERE = Path(__file__).resolve().parent
@@ -40,19 +39,9 @@ def _store(commit: str, revision: str, folder: Path) -> str:
     return str(db)
 
 
-def _cli(capsys, *args: str) -> tuple[int, str, str]:
-    try:
-        main(list(args))
-        code = 0
-    except SystemExit as exc:
-        code = exc.code if isinstance(exc.code, int) else 1
-    captured = capsys.readouterr()
-    return code, captured.out, captured.err
-
-
-def _result_or_refusal(capsys, *args: str) -> tuple[int, str]:
+def _result_or_refusal(run_cli, *args: str) -> tuple[int, str]:
     """Run a command; it succeeds, or it refuses in one line (exit 2). Returns (code, stderr)."""
-    code, _, stderr = _cli(capsys, *args)
+    code, _, stderr = run_cli(*args)
     assert "Traceback" not in stderr, stderr
     if code:
         assert code == 2 and len(stderr.strip().splitlines()) == 1, (args, code, stderr)
@@ -68,35 +57,35 @@ def _runs(db: str) -> list[tuple[int, str, dict]]:
 
 @pytest.mark.slow
 @pytest.mark.parametrize(("commit", "revision"), ERAS, ids=[f"{c}-{r}" for c, r in ERAS])
-def test_every_store_of_main_reads_reports_and_resumes_or_refuses_in_one_line(commit, revision, tmp_path, capsys,
+def test_every_store_of_main_reads_reports_and_resumes_or_refuses_in_one_line(commit, revision, tmp_path, run_cli,
                                                                                monkeypatch):
     monkeypatch.chdir(tmp_path)
     db = _store(commit, revision, tmp_path)
     if revision != "0005":
-        code, stderr = _result_or_refusal(capsys, "runs", "list", "--db", db)
+        code, stderr = _result_or_refusal(run_cli, "runs", "list", "--db", db)
         assert code == 2 and "evopolctl db upgrade" in stderr
-        assert _cli(capsys, "db", "upgrade", "--db", db)[0] == 0
-    code, out, _ = _cli(capsys, "runs", "list", "--db", db, "--json")
+        assert run_cli("db", "upgrade", "--db", db)[0] == 0
+    code, out, _ = run_cli("runs", "list", "--db", db, "--json")
     assert code == 0
     runs = _runs(db)
     assert len(json.loads(out)) == len(runs) >= 7
     for run_id, name, config in runs:
         for args in (["runs", "show", str(run_id)], ["rollouts", "list", str(run_id)]):
-            assert _result_or_refusal(capsys, *args, "--db", db)[0] == 0
+            assert _result_or_refusal(run_cli, *args, "--db", db)[0] == 0
         if name == "walking-interrupted":  # drawn as walking-finished is (a walking report takes ~20 s)
             continue
-        assert _cli(capsys, "report", str(run_id), "--db", db, "--out", str(tmp_path / f"report-{run_id}"))[0] == 0
+        assert run_cli("report", str(run_id), "--db", db, "--out", str(tmp_path / f"report-{run_id}"))[0] == 0
         summary = json.loads((tmp_path / f"report-{run_id}" / "summary.json").read_text())
         assert summary["n_rollouts"] > 0
-    assert _result_or_refusal(capsys, "study", "--db", db)[0] == 0
+    assert _result_or_refusal(run_cli, "study", "--db", db)[0] == 0
     for study in {c["study"] for _, _, c in runs if c.get("study")}:
-        code, out, _ = _cli(capsys, "study", study, "--db", db, "--json")
+        code, out, _ = run_cli("study", study, "--db", db, "--json")
         assert code == 0 and len(json.loads(out)["points"]) == 2
 
     for run_id, name, config in runs:
         if not name.endswith("-interrupted"):
             continue
-        code, stderr = _result_or_refusal(capsys, "resume", str(run_id), "--db", db)
+        code, stderr = _result_or_refusal(run_cli, "resume", str(run_id), "--db", db)
         model = config.get("model", 1) if config["experiment"]["task"]["kind"] == "walking" else None
         if model not in (None, MODEL_VERSION):
             assert f"learned on version {model} of the COMAN model" in stderr

@@ -6,7 +6,6 @@ import json
 
 import sqlalchemy as sa
 
-from evopolctl.cli import main
 from evopolctl.config import load_experiment
 from evopolctl.loop import start_run
 from evopolctl.runs import DOC_VERSION, MIGRATIONS, experiment_of, migrate
@@ -55,19 +54,14 @@ def test_an_unversioned_walking_document_with_confirm_and_model_1_is_migrated_in
         assert experiment_of(run).task.gait.n_cycles == 1
 
 
-def test_a_stored_experiment_no_migration_makes_valid_is_one_line_naming_run_and_field(tmp_path, capsys):
+def test_a_stored_experiment_no_migration_makes_valid_is_one_line_naming_run_and_field(tmp_path, run_cli):
     db = str(tmp_path / "s.db")
     with RolloutStore(db) as store:
         run_id = start_run(store, load_experiment(RUNS / "function.toml"), source=None).run_id
     _stored(db, run_id, lambda c: {**c, "experiment": {**c["experiment"], "task": {**c["experiment"]["task"],
                                                                                   "k": -1.0}}})
     for args in (["report", "1", "--out", str(tmp_path / "r")], ["resume", "1"]):
-        try:
-            main([*args, "--db", db])
-            code = 0
-        except SystemExit as exc:
-            code = exc.code
-        err = capsys.readouterr().err
+        code, _, err = run_cli(*args, "--db", db)
         assert code == 2, err
         assert len(err.strip().splitlines()) == 1
         assert "run 1 (" in err and "task.function.k" in err and "cannot read" in err
