@@ -5,7 +5,8 @@ through its own command line (tests/eras/make_eras.py says how). One store per a
 revision: 0001 (built from the 0002 store by replaying revision 0001's schema: without the
 index 0002 adds), 0002 (aefbf43: walking runs carrying ``task.confirm``, model 1), the lease
 migration stamped 0003 (df247bf), 0004 (a0e869c: model 1, without ``task.confirm``; 87fdf73:
-model 2 and a study) and 0005 (ded80cf). Every command on them gives a result or a one-line
+model 2 and a study) and 0005 (ded80cf). Every command on them (runs list, show; rollouts list,
+show, traces; export; report; study; resume) gives a result or a one-line
 refusal, never a traceback.
 """
 
@@ -70,8 +71,12 @@ def test_every_store_of_main_reads_reports_and_resumes_or_refuses_in_one_line(co
     runs = _runs(db)
     assert len(json.loads(out)) == len(runs) >= 7
     for run_id, name, config in runs:
-        for args in (["runs", "show", str(run_id)], ["rollouts", "list", str(run_id)]):
-            assert _result_or_refusal(run_cli, *args, "--db", db)[0] == 0
+        for args in (["runs", "show", str(run_id)], ["rollouts", "list", str(run_id)], ["rollouts", "show", str(run_id), "0"],
+                     ["export", str(run_id), "--out", str(tmp_path / f"rollouts-{run_id}.csv")]):
+            assert _result_or_refusal(run_cli, *args, "--db", db)[0] == 0, args
+        code, stderr = _result_or_refusal(run_cli, "rollouts", "traces", str(run_id), "0", "--db", db,
+                                          "--out", str(tmp_path / f"traces-{run_id}.npz"))
+        assert code == 0 if name.startswith("walking") else "no traces" in stderr, stderr
         if name == "walking-interrupted":  # drawn as walking-finished is (a walking report takes ~20 s)
             continue
         assert run_cli("report", str(run_id), "--db", db, "--out", str(tmp_path / f"report-{run_id}"))[0] == 0
