@@ -107,7 +107,7 @@ def run_config(experiment: Experiment, *, source: str | None, group: str | None 
 def model_version(run: RunInfo) -> int | None:
     """The version of the COMAN model a walking run was learned on; None for another task."""
     doc = migrate(run.config)
-    return doc["model"] if _walking(doc) else None
+    return doc.get("model", 1) if _walking(doc) else None
 
 
 def on_this_model(run: RunInfo) -> bool:

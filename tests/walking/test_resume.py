@@ -89,6 +89,7 @@ def test_a_walking_run_of_the_first_model_is_not_resumed_but_still_reads(experim
     with engine.begin() as conn:
         config = json.loads(conn.execute(sa.text("SELECT config FROM runs WHERE id = 1")).scalar_one())
         assert config.pop("model") == MODEL_VERSION
+        del config["doc_version"]  # as the runs of model 1 were stored
         config["experiment"]["task"]["gait"]["waist_above_com"] = 0.14
         conn.execute(sa.text("UPDATE runs SET config = :c WHERE id = 1"), {"c": json.dumps(config)})
     engine.dispose()
