@@ -19,7 +19,7 @@ import numpy as np
 from bench_learning import merge_results
 from study_points import label, learned_points, study_parser
 
-from evopolctl.loop import experiment_of
+from evopolctl.runs import experiment_of
 from evopolctl.policy import SplinePolicy
 from evopolctl.store import RolloutStore
 from evopolctl.tasks import make_task

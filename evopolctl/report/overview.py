@@ -14,7 +14,7 @@ import json
 from collections.abc import Callable
 from pathlib import Path
 
-from evopolctl.compare import headline_text, summarize
+from evopolctl.groups import headline_text, summarize
 from evopolctl.errors import EvopolError
 from evopolctl.headline import headlines
 from evopolctl.report.summary import build_report, html_table, link, page

@@ -13,10 +13,10 @@ from pathlib import Path
 
 import numpy as np
 
-from evopolctl.compare import DEFAULT_VARIANTS, group_runs, headline_text, reward_matrix, summarize
+from evopolctl.groups import DEFAULT_VARIANTS, group_runs, headline_text, reward_matrix, summarize
 from evopolctl.headline import figure_of, headline_of
 from evopolctl.jsondoc import dumps
-from evopolctl.loop import experiment_of
+from evopolctl.runs import experiment_of
 from evopolctl.report import figures
 from evopolctl.store.domain import RunInfo
 from evopolctl.store.store import RolloutStore
