@@ -7,20 +7,86 @@ Exit codes (:class:`~evopolctl.errors.ExitCode`): 0 ok, 1 runtime failure, 2 bad
 
 from __future__ import annotations
 
+import importlib
 import os
 import sys
 import traceback
 from typing import Annotated
 
+import click
 import typer
+from click.shell_completion import CompletionItem
+from typer.core import TyperGroup
 
 import evopolctl
-from evopolctl.commands import admin, gait, inspect, learning, report, robot, sim, study
-from evopolctl.commands.common import err, say
+from evopolctl.commands.console import err, say
 from evopolctl.errors import BadInput, EvopolError, ExitCode, interrupt_exit_code
+
+#: Every command: the module of evopolctl.commands that defines it (with ``register(app)``, or a
+#: sub-app ``app`` of that name) and its help's first sentence, so that --help, --version and
+#: completing a command's name import none of them (numpy, SciPy, SQLAlchemy and pydantic
+#: take about two seconds); tests/cli/test_startup.py holds each sentence to the command's.
+COMMANDS: dict[str, tuple[str, str]] = {
+    "learn": ("learning", "Start a learning run from an experiment file and execute its rollouts."),
+    "resume": ("learning", "Continue an interrupted run exactly where its last stored rollout left it."),
+    "compare": ("learning", "Fixed (knots_to knots) vs the file's evolving schedule over many seeds (the paper's Fig."),
+    "report": ("report", "Draw a run's report (the paper's figures from the store, summary.json, index.html headed "
+                         "by the result), or with --all an index of the whole store."),
+    "study": ("study", "A study's result per point: saving vs the initial gait and vs the same robot's best constant "
+                       "height (three energy metrics), spring deflection and energy, the learned CoM's dominant "
+                       "frequencies against the robot's modes (docs/study.md)."),
+    "export": ("inspect", "Write a run's rollouts (one row each; knots and nested metrics as JSON, booleans "
+                          "true/false) to CSV or Parquet."),
+    "schema": ("admin", "Write the JSON Schema of experiment files (schemas/experiment.schema.json)."),
+    "runs": ("inspect", "List, inspect, rename, tag, note and delete runs."),
+    "rollouts": ("inspect", "List and inspect the rollouts of a run, and write out their traces."),
+    "db": ("admin", "Rollout store maintenance."),
+    "gait": ("gait", "Plan walking patterns (variable-CoM-height ZMP gait)."),
+    "sim": ("sim", "Simulate COMAN in MuJoCo (series elastic knees and ankles, DC motors)."),
+    "robot": ("robot", "COMAN hardware: the bridge emulator and a connection check (docs/hardware.md)."),
+}
+
+
+def load_command(name: str) -> click.Command:
+    """The click command ``name`` of :data:`COMMANDS`, its module imported now."""
+    module = importlib.import_module(f"evopolctl.commands.{COMMANDS[name][0]}")
+    holder = typer.Typer(rich_markup_mode=None)
+    if hasattr(module, "register"):
+        module.register(holder)
+    else:
+        holder.add_typer(module.app, name=name)
+    group = typer.main.get_group(holder)
+    return group.get_command(click.Context(group), name)
+
+
+class LazyCommands(TyperGroup):
+    """The top-level group: it imports a command's module only when that command runs, or its
+    own help or options are asked for."""
+
+    def list_commands(self, ctx: click.Context) -> list[str]:
+        return list(COMMANDS)
+
+    def get_command(self, ctx: click.Context, cmd_name: str) -> click.Command | None:
+        if cmd_name not in COMMANDS:
+            return None
+        if cmd_name not in self.commands:
+            self.commands[cmd_name] = load_command(cmd_name)
+        return self.commands[cmd_name]
+
+    def format_commands(self, ctx: click.Context, formatter: click.HelpFormatter) -> None:
+        limit = formatter.width - 6 - max(len(name) for name in COMMANDS)
+        with formatter.section("Commands"):
+            formatter.write_dl([(name, click.utils.make_default_short_help(text, limit))
+                                for name, (_, text) in COMMANDS.items()])
+
+    def shell_complete(self, ctx: click.Context, incomplete: str) -> list[CompletionItem]:
+        names = [CompletionItem(name, help=text) for name, (_, text) in COMMANDS.items() if name.startswith(incomplete)]
+        return names + click.Command.shell_complete(self, ctx, incomplete)
+
 
 app = typer.Typer(
     name="evopolctl",
+    cls=LazyCommands,
     no_args_is_help=True,
     pretty_exceptions_enable=False,
     # --install-completion / --show-completion for bash, zsh, fish and PowerShell (docs/cli.md).
@@ -63,21 +129,13 @@ def _main(version: Annotated[bool, typer.Option("--version", callback=_version, 
     global _debug
     _debug = debug
 
-learning.register(app)
-report.register(app)
-study.register(app)
-inspect.register(app)
-admin.register(app)
-app.add_typer(gait.app, name="gait")
-app.add_typer(sim.app, name="sim")
-app.add_typer(robot.app, name="robot")
 
 
 def main(argv: list[str] | None = None) -> None:
     """Console entry point: runs the app and maps the project's errors to exit codes."""
     try:
         # Without standalone mode, typer returns the code of a typer.Exit instead of exiting.
-        code = app(args=argv, standalone_mode=False)
+        code = app(args=argv, prog_name="evopolctl", standalone_mode=False)
     except BadInput as exc:
         say("error", "red", str(exc))
         sys.exit(ExitCode.BAD_INPUT)

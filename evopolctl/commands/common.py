@@ -16,14 +16,12 @@ from rich.console import Console
 from rich.table import Column, Table
 from rich.text import Text
 
+# Messages go to stderr (err); stdout (out) carries data only (tables or one JSON document).
+# Neither reads rich markup: run names, reasons and install hints (``evopolctl[cma]``) print as they are.
+from evopolctl.commands.console import err, out, say  # noqa: F401 (the commands' consoles, from here)
 from evopolctl.errors import BadInput
 from evopolctl.export import csv_cell
 from evopolctl.jsondoc import dumps
-
-#: Messages go to stderr; stdout carries data only (tables or one JSON document). Neither
-#: reads rich markup: run names, reasons and install hints (``evopolctl[cma]``) print as they are.
-err = Console(stderr=True, soft_wrap=True, markup=False, highlight=False)
-out = Console(markup=False, highlight=False)
 
 JsonOpt = Annotated[bool, typer.Option("--json", help="Print one JSON document on stdout.")]
 
@@ -36,11 +34,6 @@ class OutputFormat(str, Enum):
 
 FormatOpt = Annotated[OutputFormat | None, typer.Option(
     "--format", help="table (aligned text), json (as --json) or csv (nested values as JSON) [default: table].")]
-
-
-def say(label: str, style: str, message: str) -> None:
-    """``label: message`` on stderr with the label in ``style``; the message is printed as is."""
-    err.print(Text.assemble((f"{label}:", style), " ", message))
 
 
 def output_format(fmt: OutputFormat | None, as_json: bool) -> OutputFormat:

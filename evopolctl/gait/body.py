@@ -14,7 +14,6 @@ from dataclasses import dataclass, field
 from functools import lru_cache
 
 import numpy as np
-from scipy.interpolate import CubicSpline
 
 from evopolctl.coman import GEOMETRY, Inertial, Side, leg_inertials, payload_inertial, waist_inertial
 from evopolctl.errors import GaitError
@@ -160,6 +159,8 @@ def waist_for_com(body: MassModel, com: np.ndarray, foot_left: np.ndarray, foot_
         sample and the leg), or the error does not fall below :data:`COM_TOLERANCE` in
         :data:`MAX_ITERATIONS` iterations.
     """
+    from scipy.interpolate import CubicSpline  # here: SciPy costs the CLI's start-up a third of a second
+
     com = np.atleast_2d(np.asarray(com, dtype=float))
     n = com.shape[0]
     feet = ((Side.LEFT, foot_left), (Side.RIGHT, foot_right))

@@ -1,0 +1,65 @@
+"""The CLI starts at once (issue 22, item 14): --version, --help and completing a command's name
+import no command module, and the command table they read says what each command says."""
+
+import json
+import os
+import subprocess
+import sys
+
+import pytest
+import typer
+
+from evopolctl import cli
+
+#: What a command module pulls in and the entry point must not (about two seconds of imports).
+HEAVY = ["numpy", "scipy", "sqlalchemy", "pydantic", "mujoco", "evopolctl.commands.common"]
+
+PROBE = """
+import json, sys
+from evopolctl.cli import main
+try:
+    main(sys.argv[1:])
+except SystemExit:
+    pass
+print(json.dumps(sorted(m for m in sys.modules if m.split(".")[0] in {"numpy", "scipy", "sqlalchemy", "pydantic",
+      "mujoco"} or m.startswith("evopolctl.commands.") and m != "evopolctl.commands.console")), file=sys.stderr)
+"""
+
+
+def imported_by(*argv: str, env: dict | None = None) -> tuple[str, list[str]]:
+    proc = subprocess.run([sys.executable, "-c", PROBE, *argv], capture_output=True, text=True,
+                          env={**os.environ, **(env or {})}, timeout=120)
+    return proc.stdout, json.loads(proc.stderr.strip().splitlines()[-1])
+
+
+@pytest.mark.parametrize("argv", [["--version"], ["--help"]])
+def test_version_and_help_import_no_command_module(argv):
+    out, heavy = imported_by(*argv)
+    assert heavy == [], heavy
+    assert "evopolctl 0.1.0" in out if argv == ["--version"] else "runs      List, inspect" in out
+
+
+def test_completing_a_command_name_imports_no_command_module():
+    out, heavy = imported_by(env={"_EVOPOLCTL_COMPLETE": "complete_bash", "COMP_WORDS": "evopolctl ru", "COMP_CWORD": "1"})
+    # typer's own completion code imports pydantic (typer/_adapters.py); nothing of ours is loaded
+    assert [m for m in heavy if not m.startswith("pydantic")] == [], heavy
+    assert out.split() == ["runs"], out
+
+
+def test_a_command_loads_its_module_when_it_runs():
+    _, heavy = imported_by("runs", "--help")
+    assert "evopolctl.commands.inspect" in heavy and "sqlalchemy" in heavy
+
+
+def test_the_command_table_says_what_each_command_says_and_lists_every_command():
+    registered = typer.Typer()
+    from evopolctl.commands import admin, gait, inspect, learning, report, robot, sim, study
+
+    for module in (learning, report, study, inspect, admin):
+        module.register(registered)
+    for name, module in (("gait", gait), ("sim", sim), ("robot", robot)):
+        registered.add_typer(module.app, name=name)
+    group = typer.main.get_group(registered)
+    assert sorted(group.commands) == sorted(cli.COMMANDS)
+    for name, (_, text) in cli.COMMANDS.items():
+        assert cli.load_command(name).get_short_help_str(limit=10_000) == text, name
