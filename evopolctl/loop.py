@@ -165,7 +165,7 @@ def planned_rollouts(run: RunInfo, task: Task) -> int:
     (its points, and the initial policy's constant first when it is not one of them)."""
     experiment = experiment_of(run)
     if run.config.get("variant") == "sweep":
-        sweep = baseline_learner("sweep", experiment, task, run.seed, run.config.get("sweep_points") or SWEEP_POINTS)
+        sweep = make_learner("sweep", experiment, task, run.seed, run.config.get("sweep_points") or SWEEP_POINTS)
         return sweep.n_rollouts
     return experiment.learner.n_rollouts
 
