@@ -15,9 +15,9 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 from matplotlib.patches import Rectangle  # noqa: E402
 
-from evopolctl.headline import REWARD, Figure  # noqa: E402
+from evopolctl.headline import REWARD, Figure, figure_of  # noqa: E402
 from evopolctl.policy import SplinePolicy  # noqa: E402
-from evopolctl.store.domain import Rollout  # noqa: E402
+from evopolctl.store.domain import Rollout, RunInfo  # noqa: E402
 from evopolctl.tasks.function import target  # noqa: E402
 from evopolctl.tasks.obstacles import ObstacleTask  # noqa: E402
 
@@ -124,3 +124,12 @@ def reward_figure(path: Path, rollouts: list[Rollout], title: str, figure: Figur
     # Between the title (or the panel above) and the axes: a legend inside sat on the curves.
     ax.legend(handles=[reward, knots], loc="lower center", bbox_to_anchor=(0.5, 1.0), ncol=2, frameon=False, fontsize=8)
     return save_figure(fig, path)
+
+
+def rewards_png(out: Path, run: RunInfo, rollouts: list, label: str) -> tuple[str, str]:
+    """Draw ``rewards.png``: the task's own figure per rollout over the reward and the knots;
+    returns its entry (file, caption)."""
+    figure = figure_of(run)
+    shown = "reward" if figure.key is None else f"{figure.quantity} and reward"
+    reward_figure(out / "rewards.png", rollouts, f"{label}: {shown} per rollout", figure)
+    return "rewards.png", f"{shown.capitalize()} per rollout, and the number of knots"

@@ -14,7 +14,6 @@ import numpy as np
 
 from evopolctl.groups import group_runs, summarize
 from evopolctl.report import figures
-from evopolctl.report.summary import rewards_png
 from evopolctl.store.domain import Rollout, RunInfo
 from evopolctl.store.store import RolloutStore
 from evopolctl.tasks.user import ERROR_KEY
@@ -71,7 +70,7 @@ def generic_report(store: RolloutStore, run: RunInfo, out: Path, summary: dict) 
     if not rollouts:
         return entries, summary
     label = source.get("label", run.task)
-    entries.append(rewards_png(out, run, rollouts, f"run {run.run_id} ({label})"))
+    entries.append(figures.rewards_png(out, run, rollouts, f"run {run.run_id} ({label})"))
     policy_figure(out / "policies.png", rollouts, bool(source.get("cyclic", False)), f"run {run.run_id}: all rollouts")
     entries.append(("policies.png", "The policy of every rollout, the best in red"))
     best = figures._best(rollouts)

@@ -14,7 +14,7 @@ from pathlib import Path
 import numpy as np
 
 from evopolctl.groups import DEFAULT_VARIANTS, group_runs, headline_text, reward_matrix, summarize
-from evopolctl.headline import figure_of, headline_of
+from evopolctl.headline import headline_of
 from evopolctl.jsondoc import dumps
 from evopolctl.runs import experiment_of
 from evopolctl.report import figures
@@ -56,7 +56,7 @@ def build_report(store: RolloutStore, run: RunInfo, out: Path) -> dict:
     fig_rollouts, fig_convergence = PAPER_FIGURES.get(run.task, ("", ""))
     entries: list[tuple[str, str]] = []
     summary = run_summary(run, rollouts)
-    entries.append(rewards_png(out, run, rollouts, f"run {run.run_id}"))
+    entries.append(figures.rewards_png(out, run, rollouts, f"run {run.run_id}"))
     obstacle_task = task if isinstance(task, ObstacleTask) else None
 
     group = run.config.get("group")
@@ -82,15 +82,6 @@ def build_report(store: RolloutStore, run: RunInfo, out: Path) -> dict:
     entries.insert(0, ("rollouts.png", f"{fig_rollouts}: all rollouts, the best in red"))
 
     return _finish(out, run, summary, entries)
-
-
-def rewards_png(out: Path, run: RunInfo, rollouts: list, label: str) -> tuple[str, str]:
-    """Draw ``rewards.png``: the task's own figure per rollout over the reward and the knots;
-    returns its entry (file, caption)."""
-    figure = figure_of(run)
-    shown = "reward" if figure.key is None else f"{figure.quantity} and reward"
-    figures.reward_figure(out / "rewards.png", rollouts, f"{label}: {shown} per rollout", figure)
-    return "rewards.png", f"{shown.capitalize()} per rollout, and the number of knots"
 
 
 def _finish(out: Path, run: RunInfo, summary: dict, entries: list[tuple[str, str]], sections: str = "") -> dict:
@@ -162,7 +153,7 @@ def _walking(store: RolloutStore, run: RunInfo, experiment, out: Path) -> dict:
 
     rollouts = store.rollouts(run.run_id, told=True)
     summary = run_summary(run, rollouts)
-    drawn = rewards_png(out, run, rollouts, f"run {run.run_id}")
+    drawn = figures.rewards_png(out, run, rollouts, f"run {run.run_id}")
     entries, walking = walking_report(store, run, experiment.task, out)
     entries.append(drawn)
     summary.update(walking)

@@ -142,7 +142,9 @@ def test_every_commands_help_shows_its_texts_with_their_brackets():
     from typer.testing import CliRunner
 
     runner = CliRunner()
-    commands = list(_commands(typer.main.get_command(app)))
+    top = typer.main.get_command(app)  # lazy: a command is loaded when asked for (evopolctl/cli.py)
+    top.commands.update({name: top.get_command(None, name) for name in top.list_commands(None)})
+    commands = list(_commands(top))
     assert len(commands) > 20
     for path, command in commands:
         shown = runner.invoke(app, [*path, "--help"], prog_name="evopolctl")
