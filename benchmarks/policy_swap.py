@@ -36,7 +36,7 @@ def main() -> None:
             gaits.append([(s["seed"], next(r for r in store.rollouts(s["run"]) if r.index == s["best_rollout"]).knots)
                           for s in seeds])
     rows = []
-    print(f"| learned on | run on | J per cycle | saving vs that robot's best constant |\n| --- | --- | --- | --- |")
+    print("| learned on | run on | J per cycle | saving vs that robot's best constant |\n| --- | --- | --- | --- |")
     for (learned_on, _, _), learned in zip(robots, gaits):
         for run_on, task, constant in robots:
             energies = []

@@ -13,7 +13,7 @@ from typing import Annotated
 
 import typer
 
-from evopolctl import api, loop, runs
+from evopolctl import api, loop
 from evopolctl.commands.common import (DbOpt, JsonOpt, err, print_json, resume_hint, say,
                                        with_db)
 from evopolctl.commands.completion import complete_group, complete_run

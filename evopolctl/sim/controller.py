@@ -226,7 +226,7 @@ class Stabilizer:
     def period(self, j: int, c: np.ndarray) -> None:
         """Write the corrections of controller period ``j`` into ``c``, shape (nu,), from the sensors."""
         # Scalars in plain floats: at 200 Hz numpy's per-call cost on 3-vectors would be most of the loop's.
-        p, refs, n_gear = self.p, self.refs, DRIVE.gear_ratio
+        p, n_gear = self.p, DRIVE.gear_ratio
         qpos, qvel = self._qpos, self._qvel
         if self._alpha is not None:
             self._deflection += self._alpha * (qpos[self._spring_qpos] - self._deflection)

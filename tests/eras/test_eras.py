@@ -20,6 +20,7 @@ from pathlib import Path
 import pytest
 
 from evopolctl.coman import MODEL_VERSION
+from evopolctl.store import head_revision
 
 HERE = Path(__file__).resolve().parent
 #: (the commit that wrote the store, the revision it is at)
@@ -62,7 +63,7 @@ def test_every_store_of_main_reads_reports_and_resumes_or_refuses_in_one_line(co
                                                                                monkeypatch):
     monkeypatch.chdir(tmp_path)
     db = _store(commit, revision, tmp_path)
-    if revision != "0005":
+    if revision != head_revision():  # an older schema: refused until upgraded
         code, stderr = _result_or_refusal(run_cli, "runs", "list", "--db", db)
         assert code == 2 and "evopolctl db upgrade" in stderr
         assert run_cli("db", "upgrade", "--db", db)[0] == 0
