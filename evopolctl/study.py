@@ -241,37 +241,41 @@ def _pm(spread: dict | None, scale: float = 1.0, unit: str = "", digits: int = 1
     return f"{scale * spread['mean']:.{digits}f} +- {scale * spread['std']:.{digits}f}{unit}"
 
 
+#: The columns of :func:`study_rows` that give way on a narrow terminal (highest first; the
+#: others, the swept settings among them, never do: their cells wrap instead).
+GIVES_WAY = {"modes Hz": 5, "CoM z Hz": 4, "deflection deg": 3, "vs initial %": 2}
+
+
 def study_rows(doc: dict) -> list[dict]:
     """The table of ``study NAME``: one row per point and learned variant (of another task:
-    per variant, its final reward), cells as text."""
+    per variant, its final reward), cells as text. The energies are the reward's metric, J per
+    walk cycle: the initial gait's, the best constant height's and the learned best's; the
+    other metrics, the springs' energy and every per-seed number are in the summary
+    (``--json``)."""
     rows = []
     for point in doc["points"]:
         settings = {path.rsplit(".", 1)[-1]: value for path, value in point["overrides"].items()}
         constant = point.get("best_constant")
+        unfinished = len(point["unfinished"]) or ""
         modes = ", ".join(f"{m['frequency_hz']:.2f} {m['label']}" for m in point.get("modes", []))
         for variant, v in point.get("variants", {}).items():
-            vs = v["saving_vs_best_constant"] or {}
             rows.append({
                 **settings, "variant": variant, "seeds": len(v["seeds"]),
+                "initial J": f"{v['baseline_energy']['mean']:.2f}",
+                "constant J": f"{constant['reward']['energy']:.2f}" if constant else "-",
+                "learned J": _pm(v["best_energy"], digits=2),
+                "vs constant %": _pm((v["saving_vs_best_constant"] or {}).get("reward"), 100),
                 "vs initial %": _pm(v["saving_vs_initial"], 100),
-                "vs constant % (reward)": _pm(vs.get("reward"), 100),
-                "(paper's signed)": _pm(vs.get("ideal"), 100),
-                "(12 drives)": _pm(vs.get("all_drives"), 100),
-                "peak deflection deg (constant)": f"{_pm(v['max_deflection_deg'], digits=2)}"
-                                                  + (f" ({constant['max_deflection_deg']:.2f})" if constant else ""),
-                "spring J/cycle (constant)": f"{_pm(v['spring_energy_per_cycle'], digits=3)}"
-                                             + (f" ({constant['spring_energy_per_cycle']:.3f})" if constant else ""),
-                "CoM z / x Hz": f"{_pm(v['com_dominant_hz']['vertical'], digits=2)} / "
-                                f"{_pm(v['com_dominant_hz']['fore_aft'], digits=2)}",
-                "modes Hz (damping < 0.3)": modes or "-",
-                "unfinished runs": len(point["unfinished"]),
+                "deflection deg": _pm(v["max_deflection_deg"], digits=2),
+                "CoM z Hz": _pm(v["com_dominant_hz"]["vertical"], digits=2),
+                "modes Hz": modes or "-",
+                "unfinished": unfinished,
             })
         for variant, v in point.get("comparison", {}).items():  # another task than walking
             rows.append({**settings, "variant": variant, "seeds": len(v["seeds"]),
-                         "final reward": f"{v['final_mean']:.4g} +- {v['final_std']:.4g}",
-                         "unfinished runs": len(point["unfinished"])})
+                         "final reward": f"{v['final_mean']:.4g} +- {v['final_std']:.4g}", "unfinished": unfinished})
         if not point.get("variants") and not point.get("comparison"):
             # finished runs and no number: every learned run's rollouts failed (or there are none)
             rows.append({**settings, "variant": "(not finished)" if point["unfinished"] else "(none walked)",
-                         "unfinished runs": len(point["unfinished"])})
+                         "unfinished": unfinished})
     return rows

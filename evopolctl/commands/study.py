@@ -20,7 +20,7 @@ def study(
     """A study's result per point: saving vs the initial gait and vs the same robot's best constant
     height (three energy metrics), spring deflection and energy, the learned CoM's dominant
     frequencies against the robot's modes (docs/study.md). Without NAME: the store's studies."""
-    from evopolctl.study import list_studies, study_rows, summarize_study
+    from evopolctl.study import GIVES_WAY, list_studies, study_rows, summarize_study
 
     with RolloutStore(db, create=False) as store:
         if name is None:
@@ -38,10 +38,11 @@ def study(
         return
     rows = study_rows(doc)
     columns = list(dict.fromkeys(k for row in rows for k in row))
-    print_listing(rows, [(c, lambda d, c=c: d.get(c)) for c in columns], OutputFormat.TABLE)
+    print_listing(rows, [(c, lambda d, c=c: d.get(c), GIVES_WAY.get(c, 0)) for c in columns], OutputFormat.TABLE)
     if any(point.get("variants") for point in doc["points"]):
-        err.print("mean +- std over seeds of each learned run's best rollout; (constant): the best constant "
-                  "height's. docs/study.md defines every column.", highlight=False)
+        err.print("J: energy per walk cycle (the reward's metric) of the initial gait, the best constant height "
+                  "and each learned run's best, mean +- std over seeds; --json has every number (the other "
+                  "metrics, the springs, per seed). docs/study.md defines every column.", highlight=False)
 
 
 def register(app: typer.Typer) -> None:

@@ -13,7 +13,7 @@ def test_a_study_of_experiment_1_prints_each_points_final_rewards(run_cli, small
     code, out, _ = run_cli("study", "fn", "--db", db)
     assert code == 0
     rows = [line.split() for line in out.splitlines()]
-    assert rows[0] == ["decay", "variant", "seeds", "final", "reward", "unfinished", "runs"]
+    assert rows[0] == ["decay", "variant", "seeds", "final", "reward", "unfinished"]
     with RolloutStore(db, create=False) as store:
         want = {g: summarize(store, f"fn:decay={g}")["variants"] for g in ("0.9", "0.98")}
     assert [(r[0], r[1]) for r in rows[1:]] == [("0.9", "fixed"), ("0.9", "evolving"), ("0.98", "fixed"),

@@ -3,6 +3,7 @@ sweep): its summary against numbers recomputed here from the stored rollouts, th
 command, the report's study figures, continuing the study, and resuming one of its runs."""
 
 import json
+import re
 import shutil
 import signal
 import subprocess
@@ -196,6 +197,36 @@ def test_study_prints_a_row_per_point_and_json_that_parses(study_db):
     listing = json.loads(cli("study", "--json", "--db", str(study_db)).stdout)
     assert listing == [{"study": STUDY, "swept": {"task.sim.spring_stiffness": [156, 2000]}, "n_points": 2,
                         "n_runs": 6, "n_finished": 6}]
+
+
+def test_the_study_table_fits_100_columns_with_whole_setting_names_and_the_energies_in_j_per_cycle(study_db):
+    from tests.cli.conftest import cli as tty_cli
+
+    doc = json.loads(cli("study", STUDY, "--json", "--db", str(study_db)).stdout)
+    proc = tty_cli("study", STUDY, "--db", str(study_db), env={"TTY_COMPATIBLE": "1", "COLUMNS": "100"})
+    shown = re.sub(r"\x1b\[[0-9;]*m", "", proc.stdout)
+    lines = shown.splitlines()
+    assert "\u2501" in shown and "\u2026" not in shown and "..." not in shown  # boxed; nothing cut
+    assert max(len(line) for line in lines) <= 100
+    header = [h.strip() for h in next(line for line in lines if "\u2503" in line).strip("\u2503").split("\u2503")]
+    assert header[:6] == ["spring_stiffness", "variant", "seeds", "initial J", "constant J", "learned J"]
+    rows = [[c.strip() for c in line.strip("\u2502").split("\u2502")] for line in lines if line.startswith("\u2502")]
+    assert len(rows) == 2  # one line per point and variant: no cell wrapped
+    for row, point in zip(rows, doc["points"]):
+        v = point["variants"]["evolving"]
+        assert row[0] == str(point["overrides"]["task.sim.spring_stiffness"])
+        assert float(row[3]) == pytest.approx(v["baseline_energy"]["mean"], abs=0.005)
+        assert float(row[4]) == pytest.approx(point["best_constant"]["reward"]["energy"], abs=0.005)
+        mean, std = (float(x) for x in row[5].split("+-"))
+        assert (mean, std) == pytest.approx((v["best_energy"]["mean"], v["best_energy"]["std"]), abs=0.005)
+    assert "J: energy per walk cycle" in proc.stderr and "--json has every number" in proc.stderr
+    # a wide terminal shows the columns that gave way; --json keeps every field
+    wide = re.sub(r"\x1b\[[0-9;]*m", "", tty_cli("study", STUDY, "--db", str(study_db),
+                                                  env={"TTY_COMPATIBLE": "1", "COLUMNS": "220"}).stdout)
+    assert {"vs initial %", "deflection deg", "CoM z Hz", "modes Hz"} <= {
+        h.strip() for h in next(line for line in wide.splitlines() if "\u2503" in line).split("\u2503")}
+    assert set(doc["points"][0]["variants"]["evolving"]) >= {"saving_vs_initial_by_metric", "spring_energy_per_cycle",
+                                                             "com_offset_mm", "com_dominant_hz", "per_seed"}
 
 
 def test_an_unknown_study_exits_2_naming_it_and_the_studies_there_are(study_db):
