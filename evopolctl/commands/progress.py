@@ -1,4 +1,4 @@
-"""Progress of the commands that execute rollouts: a bar on a terminal, lines elsewhere.
+"""Progress of the long commands (rollouts; reports): a bar on a terminal, lines elsewhere.
 
 On a terminal stderr shows a rich progress bar. Piped or redirected (``learn ... 2>log``, a
 batch job), it gets a plain line every ``EVOPOL_PROGRESS_EVERY`` seconds (default 5): the
@@ -41,10 +41,13 @@ class Lines:
         Seconds between lines, s; 0 prints one per rollout.
     status : callable, optional
         The best so far in words; called only when a line is printed.
+    unit : str
+        What is counted.
     """
 
-    def __init__(self, total: int, description: str, every: float, status: Callable[[], str] | None = None):
-        self.total, self.description, self.every, self.status = total, description, every, status
+    def __init__(self, total: int, description: str, every: float, status: Callable[[], str] | None = None,
+                 unit: str = "rollouts"):
+        self.total, self.description, self.every, self.status, self.unit = total, description, every, status, unit
         self.done = 0
         self.start = self.last = time.monotonic()
 
@@ -60,7 +63,7 @@ class Lines:
             err.print(self.line(now - self.start, info))
 
     def line(self, elapsed: float, info: str = "") -> str:
-        parts = [f"{self.description}: {self.done}/{self.total} rollouts"]
+        parts = [f"{self.description}: {self.done}/{self.total} {self.unit}"]
         if info:
             parts.append(info)
         if self.status is not None:
@@ -130,11 +133,11 @@ def every_s() -> float:
 
 @contextmanager
 def progress(total: int, description: str, status: Callable[[], str] | None = None,
-             pause: Pause | None = None) -> Iterator[Lines | Bar]:
-    """A progress display on stderr for ``total`` rollouts: a bar on a terminal, else lines;
-    ``pause`` stops the bar while the operator is asked."""
+             pause: Pause | None = None, unit: str = "rollouts") -> Iterator[Lines | Bar]:
+    """A progress display on stderr for ``total`` rollouts (or other ``unit``s): a bar on a
+    terminal, else lines; ``pause`` stops the bar while the operator is asked."""
     if not err.is_terminal:
-        yield Lines(total, description, every_s(), status)
+        yield Lines(total, description, every_s(), status, unit)
         return
     # markup=False: a run name or reason in the text is shown as it is
     columns = [TextColumn("{task.description}", markup=False), BarColumn(), MofNCompleteColumn(),

@@ -6,6 +6,9 @@ store itself.
 
 from __future__ import annotations
 
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
+from contextvars import ContextVar
 from pathlib import Path
 
 import matplotlib
@@ -24,6 +27,27 @@ from evopolctl.tasks.obstacles import ObstacleTask  # noqa: E402
 #: One colour per comparison variant, in every figure that draws several.
 COLOURS = {"evolving": "tab:blue", "fixed": "tab:red", "cma": "tab:orange", "sweep": "tab:gray"}
 
+#: Told the path of each file a report writes (progress per figure); a context variable so
+#: that the figure functions keep their plain signatures.
+_ON_FILE: ContextVar[Callable[[Path], None] | None] = ContextVar("on_file", default=None)
+
+
+@contextmanager
+def watching(on_file: Callable[[Path], None]) -> Iterator[None]:
+    """Call ``on_file(path)`` after each figure (or video) written inside the ``with`` block."""
+    token = _ON_FILE.set(on_file)
+    try:
+        yield
+    finally:
+        _ON_FILE.reset(token)
+
+
+def written(path: Path) -> Path:
+    """Tell the watcher, if any, that ``path`` was written; returns it."""
+    on_file = _ON_FILE.get()
+    if on_file is not None:
+        on_file(path)
+    return path
 
 
 def save_figure(fig, path: Path) -> Path:
@@ -31,7 +55,8 @@ def save_figure(fig, path: Path) -> Path:
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
-    return path
+    return written(path)
+
 
 def _policies(r: Rollout, cyclic: bool = False) -> tuple[SplinePolicy, ...]:
     knots = np.atleast_2d(r.knots)

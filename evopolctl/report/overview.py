@@ -1,47 +1,26 @@
 """``report --all``: one page of every run and comparison group in the store.
 
 Each run with rollouts gets its report in ``DIR/RUN_ID/``, redrawn only when what it draws
-changed: the run, or any run of its comparison group (a stamp file keeps their ids and latest
-``updated_at``). ``DIR/index.html`` lists the runs
-(status, task, variant, group, tags, the best in the task's units, its saving, the best
-reward, a link to each report) and the groups (each
-variant's result over its seeds). Rerunning the command refreshes it.
+changed: the run, or any run of its comparison group or study (the stamp that every report
+leaves, :mod:`evopolctl.report.stamp`; ``report RUN`` into the same folder counts too).
+``DIR/index.html`` lists the runs (status, task, variant, group, tags, the best in the task's
+units, its saving, the best reward, a link to each report) and the groups (each variant's
+result over its seeds). Rerunning the command refreshes it.
 """
 
 from __future__ import annotations
 
 import json
-from collections.abc import Callable
 from pathlib import Path
+from typing import Protocol
 
 from evopolctl.compare import headline_text, summarize
 from evopolctl.errors import EvopolError
 from evopolctl.headline import headlines
+from evopolctl.report.stamp import current, stamp_of
 from evopolctl.report.summary import build_report, html_table, link, page
 from evopolctl.store.domain import RunInfo
 from evopolctl.store.store import RolloutStore
-
-
-STAMP = ".evopolctl-drawn-from"
-
-
-def _stamp(run: RunInfo, runs: list[RunInfo]) -> str:
-    """What a run's report is drawn from: it and its group's runs (ids and latest change)."""
-    study = run.config.get("study")  # a study run's report draws every point of the study
-    drawn = [r for r in runs if r.run_id == run.run_id or (run.group and r.group == run.group)
-             or (study and r.config.get("study") == study)]
-    return json.dumps({"runs": sorted(r.run_id for r in drawn),
-                       "updated_at": max(r.updated_at for r in drawn).isoformat()})
-
-
-def _current(folder: Path, stamp: str) -> dict | None:
-    """The summary.json in ``folder`` if its report was drawn from what ``stamp`` says."""
-    try:
-        if (folder / STAMP).read_text() != stamp or not (folder / "index.html").exists():
-            return None
-        return json.loads((folder / "summary.json").read_text())
-    except (OSError, ValueError):
-        return None
 
 
 def _variant_text(v: dict) -> str:
@@ -53,35 +32,48 @@ def _variant_text(v: dict) -> str:
     return text
 
 
-def build_overview(store: RolloutStore, out: Path,
-                   on_run: Callable[[RunInfo, str], None] | None = None) -> dict:
+class Watcher(Protocol):
+    """What ``report --all`` tells as it goes (the CLI shows it: a bar, or lines)."""
+
+    def planned(self, n_draw: int) -> None:
+        """The number of reports that will be drawn (the others are current)."""
+
+    def file(self, run: RunInfo, path: Path) -> None:
+        """A figure (or video) of ``run``'s report was written."""
+
+    def done(self, run: RunInfo, state: str) -> None:
+        """``run``'s report is ``drawn``, ``current`` (kept), ``no rollouts`` or the error that stopped it."""
+
+
+def build_overview(store: RolloutStore, out: Path, watcher: Watcher | None = None, force: bool = False) -> dict:
     """Draw the store's overview into ``out``; returns its document (also ``out/overview.json``).
 
-    Parameters
-    ----------
-    on_run
-        Called with each run and what happened to its report: ``drawn``, ``current`` (kept),
-        ``no rollouts`` or the error that stopped it.
+    Each run with rollouts gets its report in ``out/RUN_ID``, drawn unless its stamp says it is
+    current (``force``: every one is drawn).
     """
     out.mkdir(parents=True, exist_ok=True)
     runs = store.list_runs()
     heads = headlines(store, runs)
+    # which reports are current, before drawing any: the progress counts the others
+    kept = {run.run_id: None if force else current(out / str(run.run_id), stamp_of(run, runs))
+            for run in runs if run.n_rollouts}
+    if watcher is not None:
+        watcher.planned(sum(summary is None for summary in kept.values()))
     rows, docs = [], []
     for run in runs:
         folder = out / str(run.run_id)
-        summary, state = None, "no rollouts"
+        summary, state = kept.get(run.run_id), "no rollouts"
         if run.n_rollouts:
-            stamp = _stamp(run, runs)
-            summary = _current(folder, stamp)
             state = "current"
             if summary is None:
                 try:
-                    summary, state = build_report(store, run, folder), "drawn"
-                    (folder / STAMP).write_text(stamp)
+                    summary = build_report(store, run, folder, runs,
+                                           None if watcher is None else lambda path, run=run: watcher.file(run, path))
+                    state = "drawn"
                 except EvopolError as exc:  # one run that cannot be drawn must not hide the others
                     state = f"no report: {exc}"
-        if on_run is not None:
-            on_run(run, state)
+        if watcher is not None:
+            watcher.done(run, state)
         head = heads[run.run_id]
         name = link(f"{run.run_id}/index.html", run.name) if summary is not None else run.name
         rows.append([str(run.run_id), name, run.task, run.status.value, run.config.get("variant") or "", run.group or "",

@@ -9,6 +9,7 @@ then links every file and shows every figure.
 from __future__ import annotations
 
 import html
+from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
@@ -18,6 +19,7 @@ from evopolctl.headline import figure_of, headline_of
 from evopolctl.jsondoc import dumps
 from evopolctl.loop import experiment_of
 from evopolctl.report import figures
+from evopolctl.report.stamp import stamp_of, write_stamp
 from evopolctl.store.domain import RunInfo
 from evopolctl.store.store import RolloutStore
 from evopolctl.tasks import make_task
@@ -40,9 +42,28 @@ def run_summary(run: RunInfo, rollouts: list) -> dict:
             "n_aborted": run.n_rollouts - len(rollouts), "final_reward": rollouts[-1].reward if rollouts else None}
 
 
-def build_report(store: RolloutStore, run: RunInfo, out: Path) -> dict:
-    """Draw the report of ``run`` into ``out``; returns the summary document."""
+def build_report(store: RolloutStore, run: RunInfo, out: Path, runs: list[RunInfo] | None = None,
+                 on_file: Callable[[Path], None] | None = None) -> dict:
+    """Draw the report of ``run`` into ``out`` and stamp it (:mod:`evopolctl.report.stamp`);
+    returns the summary document.
+
+    Parameters
+    ----------
+    runs
+        The store's runs, when the caller has them (the stamp names those the report draws).
+    on_file
+        Called with the path of each figure (and video) once it is written: progress.
+    """
+    # the stamp of the store as it is before drawing: a rollout stored meanwhile redraws next time
+    stamp = stamp_of(run, store.list_runs() if runs is None else runs)
     out.mkdir(parents=True, exist_ok=True)
+    with figures.watching(on_file or (lambda path: None)):
+        summary = _draw(store, run, out)
+    write_stamp(out, stamp)
+    return summary
+
+
+def _draw(store: RolloutStore, run: RunInfo, out: Path) -> dict:
     experiment = experiment_of(run)
     if run.task == "walking":
         return _walking(store, run, experiment, out)

@@ -23,7 +23,7 @@ from evopolctl.coman import GEOMETRY, JOINT_NAMES, SAGITTAL_JOINTS, SEA_JOINTS  
 from evopolctl.compare import energy_summary, group_runs  # noqa: E402
 from evopolctl.config import WalkingTaskParams  # noqa: E402
 from evopolctl.policy import SplinePolicy  # noqa: E402
-from evopolctl.report.figures import COLOURS, save_figure  # noqa: E402
+from evopolctl.report.figures import COLOURS, save_figure, written  # noqa: E402
 from evopolctl.spectrum import spectrum  # noqa: E402
 from evopolctl.store.domain import Rollout, RolloutStatus, RunInfo, RunStatus  # noqa: E402
 from evopolctl.store.store import RolloutStore  # noqa: E402
@@ -384,6 +384,7 @@ def walking_report(store: RolloutStore, run: RunInfo, params: WalkingTaskParams,
         gif = out / "best.gif"
         message = video.render_rollout(best_tr, gif)
         if message is None:
+            written(gif)
             entries.append(("best.gif", f"The best rollout ({found}), rendered offscreen"))
         summary["video"] = message or str(gif.name)
     return entries, summary

@@ -11,6 +11,7 @@ import pytest
 
 from evopolctl.compare import VARIANTS
 from evopolctl.report.figures import COLOURS
+from evopolctl.report.stamp import STAMP
 
 CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")
 
@@ -96,7 +97,7 @@ def test_the_walking_report_leads_with_the_headline_and_links_every_file(walking
     assert rows["ZMP of the best"].startswith(f"{100 * summary['best_zmp_inside_fraction']:.1f} %")
     assert f"limit {summary['deflection_limit_deg']:g} deg" in rows["spring deflection of the best"]
     assert {"saving, evolving", "saving, fixed", "saving, cma"} <= set(rows)
-    files = {p.name for p in walking_report.iterdir()}
+    files = {p.name for p in walking_report.iterdir()} - {STAMP}  # the stamp is for report --all, not the reader
     assert set(page.links) == files - {"index.html"}  # every figure (and the JSON) is linked
     assert {f for f in files if f.endswith((".png", ".gif"))} == set(page.images)
 
