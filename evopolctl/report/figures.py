@@ -111,16 +111,23 @@ def rollouts_figure(path: Path, panels: list[tuple[str, list[Rollout]]], task=No
     return save_figure(fig, path)
 
 
-def convergence_figure(path: Path, curves: dict[str, tuple[np.ndarray, np.ndarray]], title: str) -> Path:
-    """Fig. 4 / 6: mean +- std of the reward per rollout over seeds, per variant."""
+def convergence_figure(path: Path, curves: dict[str, tuple[np.ndarray, np.ndarray]], title: str,
+                       knots: dict[str, str] | None = None) -> Path:
+    """Fig. 4 / 6: mean +- std of the reward per rollout over seeds, per variant; ``knots``
+    (variant -> its knots in words, ``2 -> 10 knots (doubling)``) completes the legend."""
     fig, ax = plt.subplots(figsize=(7, 5))
+    knots = knots or {}
     for name, (mean, std) in curves.items():
         x = np.arange(mean.shape[0])
-        ax.plot(x, mean, color=COLOURS.get(name), lw=2, label=name if name in ("cma", "sweep") else f"{name} knots")
+        ax.plot(x, mean, color=COLOURS.get(name), lw=2, label=f"{name}: {knots[name]}" if name in knots else name)
         ax.errorbar(x[::3], mean[::3], yerr=std[::3], color=COLOURS.get(name), fmt="none", lw=0.8)
-    ax.set(xlabel="number of rollouts", ylabel="return", ylim=(0, 1), xlim=(0, None), title=title)
+    low = min(float(np.min(m - s)) for m, s in curves.values())
+    high = max(float(np.max(m + s)) for m, s in curves.values())
+    # experiments 1 and 2 reward in [0, 1]: the paper's axis; another task's rewards set their own
+    ax.set(xlabel="number of rollouts", ylabel="reward", xlim=(0, None), title=title,
+           **({"ylim": (0, 1)} if 0 <= low and high <= 1 else {}))
     ax.grid(alpha=0.3)
-    ax.legend(loc="lower right")
+    ax.legend(loc="best")
     return save_figure(fig, path)
 
 

@@ -14,7 +14,7 @@ import numpy as np
 
 from evopolctl.compare import group_runs, summarize
 from evopolctl.report import figures
-from evopolctl.report.summary import rewards_png
+from evopolctl.report.summary import knot_texts, rewards_png
 from evopolctl.store.domain import Rollout, RunInfo
 from evopolctl.store.store import RolloutStore
 from evopolctl.tasks.user import ERROR_KEY
@@ -53,8 +53,11 @@ def trace_figure(path: Path, traces: dict[str, np.ndarray], title: str) -> Path 
     fig, axes = plt.subplots(len(drawn), 1, figsize=(8, 2.4 * len(drawn)), squeeze=False)
     for ax, (name, a) in zip(axes[:, 0], drawn.items()):
         x = t if t is not None and t.ndim == 1 and len(t) == len(a) else np.arange(len(a))
-        ax.plot(x, a.reshape(len(a), -1)[:, :MAX_COLUMNS], lw=1)
+        columns = a.reshape(len(a), -1)[:, :MAX_COLUMNS]
+        ax.plot(x, columns, lw=1, label=[f"{name}[{j}]" for j in range(columns.shape[1])])
         ax.set(ylabel=name)
+        if columns.shape[1] > 1:  # which line is which column of the trace
+            ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1.0))
     axes[-1, 0].set_xlabel("t" if t is not None else "sample")
     axes[0, 0].set_title(title)
     return figures.save_figure(fig, path)
@@ -84,7 +87,8 @@ def generic_report(store: RolloutStore, run: RunInfo, out: Path, summary: dict) 
         doc = summarize(store, group)
         summary["comparison"] = {v: {k: e[k] for k in e if k not in ("mean", "std")} for v, e in doc["variants"].items()}
         curves = {v: (np.asarray(e["mean"]), np.asarray(e["std"])) for v, e in doc["variants"].items() if v != "sweep"}
-        n_seeds = len(group_runs(store, group)["evolving"])
-        figures.convergence_figure(out / "convergence.png", curves, f"{label}: mean +- std over {n_seeds} seeds")
+        runs = group_runs(store, group)
+        figures.convergence_figure(out / "convergence.png", curves, f"{label}: mean +- std over {len(runs['evolving'])} seeds",
+                                   knot_texts(runs))
         entries.append(("convergence.png", "Convergence per variant, mean +- std over seeds"))
     return entries, summary

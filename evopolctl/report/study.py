@@ -28,6 +28,11 @@ SAVINGS = (("saving_vs_initial", None, "vs the initial gait (reward's metric)"),
            ("saving_vs_best_constant", "reward", "vs the best constant height: reward's metric"),
            ("saving_vs_best_constant", "ideal", "vs the best constant height: the paper's signed metric"),
            ("saving_vs_best_constant", "all_drives", "vs the best constant height: all 12 drives"))
+#: The units of the settings a study sweeps most (the axis label names the unit); any other
+#: setting is labelled by its name alone.
+UNITS = {"spring_stiffness": "Nm/rad", "spring_damping": "Nm s/rad", "joint_damping": "Nm s/rad",
+         "payload_mass": "kg", "payload_height": "m", "timestep": "s", "step_length": "m", "step_width": "m",
+         "single_support": "s", "double_support": "s", "nominal_height": "m"}
 #: A mode's line colour by its label.
 MODE_COLOURS = {"fore-aft": "tab:red", "vertical": "tab:orange", "lateral": "tab:cyan", "internal": "tab:gray"}
 
@@ -45,6 +50,12 @@ class Axis:
         self.log = self.numeric and min(values) > 0 and max(values) >= 10 * min(values)
         self.ticks = values
 
+    @property
+    def label(self) -> str:
+        """The axis label: the setting's name and its unit (``spring_stiffness, Nm/rad``)."""
+        name = self.path.rsplit(".", 1)[-1]
+        return f"{name}, {UNITS[name]}" if name in UNITS else name
+
     def x(self, value) -> float:
         return float(value) if self.numeric else float(self.ticks.index(value))
 
@@ -56,7 +67,7 @@ class Axis:
             ax.set_xscale("log")
             ax.xaxis.set_minor_locator(NullLocator())  # the swept values label the axis, nothing else
         ax.set_xticks([self.x(v) for v in self.ticks], [str(v) for v in self.ticks])
-        ax.set_xlabel(self.path.rsplit(".", 1)[-1])
+        ax.set_xlabel(self.label)
         ax.grid(alpha=0.3, which="both")
 
 

@@ -9,6 +9,7 @@ then links every file and shows every figure.
 from __future__ import annotations
 
 import html
+import re
 from collections.abc import Callable
 from pathlib import Path
 
@@ -17,6 +18,7 @@ import numpy as np
 from evopolctl.compare import DEFAULT_VARIANTS, group_runs, headline_text, reward_matrix, summarize
 from evopolctl.headline import figure_of, headline_of
 from evopolctl.jsondoc import dumps
+from evopolctl.config import ScheduleKind
 from evopolctl.loop import experiment_of
 from evopolctl.report import figures
 from evopolctl.report.stamp import stamp_of, write_stamp
@@ -87,13 +89,12 @@ def _draw(store: RolloutStore, run: RunInfo, out: Path) -> dict:
         summary["comparison"] = {v: {k: e[k] for k in e if k not in ("mean", "std")} for v, e in doc["variants"].items()}
         # A sweep's rollouts are not a learning curve: only learners are drawn.
         curves = {v: (np.asarray(e["mean"]), np.asarray(e["std"])) for v, e in doc["variants"].items() if v != "sweep"}
+        knots = knot_texts(runs)
         figures.convergence_figure(out / "convergence.png", curves,
-                                   f"{fig_convergence}: mean +- std over {len(runs['evolving'])} seeds")
+                                   f"{fig_convergence}: mean +- std over {len(runs['evolving'])} seeds", knots)
         entries.append(("convergence.png", f"{fig_convergence}: convergence, fixed vs evolving, mean +- std over seeds"))
         # Panels a) fixed and b) evolving for the same seed as this run (the paper's layout).
         same_seed = {v: next((r for r in runs[v] if r.seed == run.seed), None) for v in DEFAULT_VARIANTS}
-        sp = experiment.schedule
-        knots = {"fixed": f"{sp.knots_to} knots", "evolving": f"{sp.knots_from} -> {sp.knots_to} knots ({sp.kind.value})"}
         panels = [(f"{'ab'[i]}) {v}: {knots[v]}, seed {run.seed}", store.rollouts(r.run_id, told=True))
                   for i, (v, r) in enumerate(same_seed.items()) if r is not None]
         figures.rollouts_figure(out / "rollouts.png", panels, obstacle_task)
@@ -103,6 +104,18 @@ def _draw(store: RolloutStore, run: RunInfo, out: Path) -> dict:
     entries.insert(0, ("rollouts.png", f"{fig_rollouts}: all rollouts, the best in red"))
 
     return _finish(out, run, summary, entries)
+
+
+def knot_texts(runs: dict[str, list[RunInfo]]) -> dict[str, str]:
+    """The knots of the fixed and evolving variants of a comparison (``group_runs``), in
+    words, each from its own runs' schedule (a fixed run stores ``kind = "fixed"``)."""
+    texts = {}
+    for variant in ("fixed", "evolving"):
+        if runs.get(variant):
+            sp = experiment_of(runs[variant][0]).schedule
+            texts[variant] = (f"{sp.knots_to} knots" if sp.kind is ScheduleKind.FIXED
+                              else f"{sp.knots_from} -> {sp.knots_to} knots ({sp.kind.value})")
+    return texts
 
 
 def rewards_png(out: Path, run: RunInfo, rollouts: list, label: str) -> tuple[str, str]:
@@ -115,12 +128,31 @@ def rewards_png(out: Path, run: RunInfo, rollouts: list, label: str) -> tuple[st
 
 
 def _finish(out: Path, run: RunInfo, summary: dict, entries: list[tuple[str, str]], sections: str = "") -> dict:
-    """Write summary.json and index.html (headline first, then ``sections``, HTML); returns the summary."""
+    """Write summary.json and index.html (headline first, then ``sections``, HTML, then the
+    experiment's settings); returns the summary."""
     (out / "summary.json").write_text(dumps(summary, indent=2) + "\n")
     entries.append(("summary.json", "Summary (JSON)"))
     write_index(out / "index.html", f"evopolctl report: run {run.run_id} ({run.name})", entries,
-                headline_rows(summary), sections)
+                headline_rows(summary), sections + settings_section(run))
     return summary
+
+
+def settings_section(run: RunInfo) -> str:
+    """The run's experiment, every setting as ``path = value`` (with a study point's values
+    applied), folded: what the figures were drawn from."""
+    rows = [[path, value if isinstance(value, str) else dumps(value)]
+            for path, value in _flat(experiment_of(run).model_dump(mode="json"))]
+    return (f"<details><summary>Experiment settings ({len(rows)}, config hash {html.escape(run.config_hash[:12])})"
+            f"</summary>{html_table(['setting', 'value'], rows)}</details>")
+
+
+def _flat(doc: dict, prefix: str = "") -> list[tuple[str, object]]:
+    """A nested mapping's leaves as (dotted path, value); lists are values."""
+    out: list[tuple[str, object]] = []
+    for key, value in doc.items():
+        path = f"{prefix}{key}"
+        out += _flat(value, f"{path}.") if isinstance(value, dict) and value else [(path, value)]
+    return out
 
 
 def _pct(x: float) -> str:
@@ -208,9 +240,14 @@ def _walking(store: RolloutStore, run: RunInfo, experiment, out: Path) -> dict:
 def html_table(header: list[str] | None, rows: list[list[str]]) -> str:
     """An HTML table of text cells (escaped here); a cell given as ``Markup`` is kept as is."""
     head = "" if header is None else "<tr>" + "".join(f"<th>{html.escape(h)}</th>" for h in header) + "</tr>"
-    body = "".join("<tr>" + "".join(f"<td>{c if isinstance(c, Markup) else html.escape(str(c))}</td>" for c in row)
+    body = "".join("<tr>" + "".join(f"<td>{c if isinstance(c, Markup) else text_html(str(c))}</td>" for c in row)
                    + "</tr>" for row in rows)
     return f"<table>{head}{body}</table>"
+
+
+def text_html(text: str) -> str:
+    """Text as HTML: escaped, a `command` in backticks as code (not literal backticks)."""
+    return re.sub(r"`([^`]+)`", r"<code>\1</code>", html.escape(text))
 
 
 class Markup(str):
@@ -245,6 +282,7 @@ def write_index(path: Path, title: str, entries: list[tuple[str, str]],
     for name, caption in entries:
         if name.endswith((".png", ".gif")):
             cap = html.escape(caption)
-            parts.append(f'<figure id="{html.escape(name)}"><img src="{html.escape(name)}" alt="{cap}" '
-                         f'style="max-width:100%"><figcaption>{cap}</figcaption></figure>')
+            # a click shows the figure at full size, where the page had to shrink it
+            parts.append(f'<figure id="{html.escape(name)}"><a href="{html.escape(name)}"><img src="{html.escape(name)}" '
+                         f'alt="{cap}" style="max-width:100%"></a><figcaption>{cap}</figcaption></figure>')
     page(path, title, "\n".join(parts))

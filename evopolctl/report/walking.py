@@ -99,34 +99,44 @@ def com_policies_figure(path: Path, policies: list[np.ndarray], best: np.ndarray
     b.plot(t, z_best * 100, color="purple", label="best")
     for x in strike_times:
         b.axvline(x, color="black", ls=":", lw=0.8)
-    b.set(xlabel="time, s", ylabel="measured CoM height, cm", title="Measured CoM height over the 4 measured cycles")
+    b.set(xlabel="time, s", ylabel="measured CoM height, cm", title="Measured CoM height over the measured cycles")
     b.legend(fontsize=8)
     b.grid(alpha=0.3)
     return save_figure(fig, path)
 
 
-def joint_energy_figure(path: Path, t: np.ndarray, curves: dict[str, np.ndarray], n_cycles: int) -> Path:
+def joint_energy_figure(path: Path, t: np.ndarray, curves: dict[str, tuple[np.ndarray, dict[str, float]]],
+                        n_cycles: int) -> Path:
     """Fig. 10: cumulative electric energy of each joint over the measured cycles, per rollout.
 
     Parameters
     ----------
-    t : (n,) times, s.  curves : title -> (n, 12) cumulative energy, J, in JOINT_NAMES order.
-    n_cycles : measured cycles (the totals are divided by it in the legend).
+    t : (n,) times, s, of the measured window and the sample that closes it.
+    curves : title -> ((n, 12) cumulative energy, J, in JOINT_NAMES order; the rollout's
+        ``energy_by_joint``, J per cycle). The legend gives the latter: the numbers of summary.json.
+    n_cycles : measured cycles.
     """
-    fig, axes = plt.subplots(1, len(curves), figsize=(7 * len(curves), 5), sharey=True, squeeze=False)
+    # one panel above the other, the legend beside: as wide as the report's page, never shrunk
+    fig, axes = plt.subplots(len(curves), 1, figsize=(9.5, 4.6 * len(curves)), sharey=True, squeeze=False)
     cmap = plt.get_cmap("tab20")
-    for ax, (title, e) in zip(axes[0], curves.items()):
-        sagittal = sum(e[-1, JOINT_NAMES.index(j)] for j in SAGITTAL_JOINTS)
+    for ax, (title, (e, by_joint)) in zip(axes[:, 0], curves.items()):
         for k, name in enumerate(JOINT_NAMES):
             metric = name in SAGITTAL_JOINTS
             ax.plot(t, e[:, k], color=cmap(k), lw=2 if metric else 1, ls="-" if metric else "--",
-                    label=f"{name} {e[-1, k] / n_cycles:.2f} J/cycle")
-        ax.set(xlabel="time, s", ylabel="cumulative energy, J",
-               title=f"{title}: sagittal {sagittal / n_cycles:.2f} J/cycle")
+                    label=f"{name} {by_joint[name]:.2f} J/cycle")
+        ax.set(xlabel="time, s", ylabel="cumulative energy, J", title=title)
         ax.grid(alpha=0.3)
-        ax.legend(fontsize=7, ncol=2)
-    fig.suptitle("Fig. 10: electric energy of each joint during the 4 measured cycles (solid: the metric's joints)")
+        ax.legend(fontsize=8, loc="upper left", bbox_to_anchor=(1.01, 1.0))
+    cycles = f"{n_cycles} measured cycle" + ("" if n_cycles == 1 else "s")
+    fig.suptitle(f"Fig. 10: electric energy of each joint during the {cycles} (solid: the 6 sagittal drives of the metric)")
     return save_figure(fig, path)
+
+
+def closed_window(measured: np.ndarray) -> np.ndarray:
+    """The indices of the measured window and of the sample after it: a cumulative trace reaches
+    the window's total there (its samples start at the window's start)."""
+    idx = np.flatnonzero(np.asarray(measured, dtype=bool))
+    return idx if idx[-1] + 1 >= len(measured) else np.append(idx, idx[-1] + 1)
 
 
 def footholds(foot: np.ndarray, contact: np.ndarray) -> list[tuple[int, float, float]]:
@@ -147,24 +157,38 @@ def zmp_figure(path: Path, zmp: np.ndarray, zmp_ref: np.ndarray, feet: dict[str,
     foot_size : (2,) sole length and width, m.  foot_center_x : sole centre ahead of the ankle, m.
     inside : share of supported samples with the measured ZMP in the support polygon.
     """
-    fig, ax = plt.subplots(figsize=(11, 4.5))
     length, width = foot_size
+    soles = sorted((i, side, x + foot_center_x, y) for side in ("left", "right") for i, x, y in feet[side])
+    # what is drawn: every sole (centre +- half its size) and the ZMP
+    sx = np.array([x for _, _, x, _ in soles] or [0.0])
+    sy = np.array([y for _, _, _, y in soles] or [0.0])
+    x_lo, x_hi = min(sx.min() - length / 2, zmp[:, 0].min()), max(sx.max() + length / 2, zmp[:, 0].max())
+    y_lo, y_hi = min(sy.min() - width / 2, zmp[:, 1].min()), max(sy.max() + width / 2, zmp[:, 1].max())
+    x_span, y_span = x_hi - x_lo, y_hi - y_lo
+    # as wide as the walk is long (equal aspect): no empty margins beside a short walk
+    fig, ax = plt.subplots(figsize=(float(np.clip(1.2 + 3.4 * x_span / y_span, 5.0, 16.0)), 5.6))
     for side, colour in (("left", "tab:blue"), ("right", "tab:green")):
         for i, (_, x, y) in enumerate(feet[side]):
             ax.add_patch(Rectangle((x + foot_center_x - length / 2, y - width / 2), length, width, fill=False,
                                    ec=colour, lw=1, label=f"{side} sole (single support)" if i == 0 else None))
-    steps = sorted(feet["left"] + feet["right"])
-    if len(steps) >= 4:  # one double-support polygon after the first step, as the paper draws it (dashed cyan)
-        (_, x0, y0), (_, x1, y1) = steps[2], steps[3]
-        c = np.array([[-1, -1], [1, -1], [1, 1], [-1, 1]]) * np.array([length, width]) / 2
-        pts = np.vstack([c + (x0 + foot_center_x, y0), c + (x1 + foot_center_x, y1)])
-        ax.add_patch(Polygon(pts[ConvexHull(pts).vertices], closed=True, fill=True, fc="cyan", alpha=0.2,
-                             ec="cyan", ls="--", label="double-support polygon (after the first step)"))
+    corners = np.array([[-1, -1], [1, -1], [1, 1], [-1, 1]]) * np.array([length, width]) / 2
+    shown = False
+    for (_, side0, x0, y0), (_, side1, x1, y1) in zip(soles, soles[1:]):
+        if side0 == side1:  # the same foot again: no double support between the two
+            continue
+        # double support: both soles on the ground, the convex hull of the two (the paper's dashed cyan)
+        pts = np.vstack([corners + (x0, y0), corners + (x1, y1)])
+        ax.add_patch(Polygon(pts[ConvexHull(pts).vertices], closed=True, fill=True, fc=(0.0, 1.0, 1.0, 0.08),
+                             ec="darkcyan", ls="--", lw=0.8, label=None if shown else "double-support polygons"))
+        shown = True
     ax.plot(zmp_ref[:, 0], zmp_ref[:, 1], color="gray", lw=1, ls="--", label="ZMP reference")
     ax.plot(zmp[:, 0], zmp[:, 1], color="red", lw=0.8, label=f"measured ZMP ({100 * inside:.2f} % inside)")
     ax.set(aspect="equal", xlabel="x, m (forward)", ylabel="y, m (left)", title=title)
-    # Beside the axes: inside, it hid the ZMP traces.
-    ax.legend(fontsize=8, loc="upper left", bbox_to_anchor=(1.01, 1.0))
+    margin = 0.01  # m
+    ax.set_xlim(x_lo - margin, x_hi + margin)
+    ax.set_ylim(y_lo - margin, y_hi + margin)
+    # Below the axes: inside, it hid the ZMP traces; beside, it left a tall empty margin.
+    ax.legend(fontsize=8, loc="upper center", bbox_to_anchor=(0.5, -0.16), ncol=2)
     return save_figure(fig, path)
 
 
@@ -175,7 +199,8 @@ def deflection_figure(path: Path, t: np.ndarray, fixed: np.ndarray, learned: np.
     ax.plot(t, fixed, color="tab:green", lw=1, label="fixed CoM height (initial)")
     ax.plot(t, learned, color="purple", lw=1, label="learned CoM height (best)")
     for sign in (-1, 1):
-        ax.axhline(sign * limit_deg, color="black", ls="--", lw=0.8)
+        ax.axhline(sign * limit_deg, color="black", ls="--", lw=0.8,
+                   label=f"limit +-{limit_deg:g} deg (deflection_limit_deg)" if sign > 0 else None)
     ax.set(xlabel="time, s", ylabel=f"{joint} spring deflection, deg", title=title,
            ylim=(-1.1 * limit_deg, 1.1 * limit_deg))
     ax.grid(alpha=0.3)
@@ -190,8 +215,14 @@ def spectrum_figure(path: Path, freq: np.ndarray, amp: np.ndarray, freq_base: np
     ax.semilogy(freq_base, amp_base * 1000, color="tab:green", lw=1, label="initial (constant height)")
     ax.semilogy(freq, amp * 1000, color="purple", lw=1.2, label=f"learned; dominant {dominant:.2f} Hz")
     ax.axvspan(*band, color="orange", alpha=0.3, label=f"model's vertical resonance {band[0]:.1f}-{band[1]:.1f} Hz")
-    ax.set(xlim=(0, max(15.0, band[1] * 1.2)), xlabel="frequency, Hz", ylabel="amplitude, mm",
+    top = max(15.0, band[1] * 1.2)
+    # the y axis spans the data drawn (the spectrum runs on, far lower, beyond the x range)
+    drawn = np.concatenate([a[(f > 0) & (f <= top)] for f, a in ((freq, amp), (freq_base, amp_base))]) * 1000
+    drawn = drawn[drawn > 0]
+    ax.set(xlim=(0, top), xlabel="frequency, Hz", ylabel="amplitude, mm",
            title="Spectrum of the measured CoM height (measured cycles)")
+    if drawn.size:
+        ax.set_ylim(drawn.min() / 2, drawn.max() * 2)
     ax.grid(alpha=0.3, which="both")
     ax.legend(fontsize=8)
     return save_figure(fig, path)
@@ -313,9 +344,12 @@ def walking_report(store: RolloutStore, run: RunInfo, params: WalkingTaskParams,
                         gait.cycle_duration, t[win], base_tr["com"][win, 2], best_tr["com"][win, 2], strikes_t)
     entries.append(("com.png", "Fig. 13: all CoM-height policies and the best, heel strikes dotted; measured CoM height"))
 
-    joint_energy_figure(out / "joint_energy.png", t[win], {
-        f"initial (rollout 0, {baseline:.2f} J/cycle)": base_tr["energy_cumulative"][win],
-        f"best (rollout {found}, {best.energy:.2f} J/cycle)": best_tr["energy_cumulative"][win]}, n_cycles)
+    closed = closed_window(win)
+    joint_energy_figure(out / "joint_energy.png", t[closed], {
+        f"initial, rollout 0: {baseline:.2f} J per cycle (sagittal)":
+            (base_tr["energy_cumulative"][closed], rollouts[0].metrics["energy_by_joint"]),
+        f"best, rollout {found}: {best.energy:.2f} J per cycle (sagittal)":
+            (best_tr["energy_cumulative"][closed], best.metrics["energy_by_joint"])}, n_cycles)
     entries.append(("joint_energy.png", "Fig. 10: cumulative energy per joint, initial vs best"))
 
     supported = best_tr["contact"].any(axis=1)
@@ -323,7 +357,7 @@ def walking_report(store: RolloutStore, run: RunInfo, params: WalkingTaskParams,
                {"left": footholds(best_tr["foot_left"], best_tr["contact"][:, 0]),
                 "right": footholds(best_tr["foot_right"], best_tr["contact"][:, 1])},
                best_tr["foot_size"], GEOMETRY.foot_x_offset, best.metrics["zmp_inside_fraction"],
-               f"Fig. 15: measured ZMP of the best rollout ({found}) and the soles of its footholds")
+               f"Fig. 15: measured ZMP of the best rollout ({found})\nand the soles of its footholds")
     entries.append(("zmp.png", "Fig. 15: measured ZMP of the best rollout against the support polygons"))
 
     limit = params.deflection_limit_deg

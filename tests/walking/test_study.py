@@ -245,6 +245,24 @@ def test_the_report_of_a_study_run_draws_the_study(study_db, tmp_path):
     assert f"Study {STUDY}: this run is one of its points" in page and 'src="study_spectra.png"' in page
 
 
+def test_the_study_figures_name_the_swept_setting_with_its_unit(study_db, tmp_path, monkeypatch):
+    from evopolctl.cli import main
+    from evopolctl.report import study as study_figures
+
+    drawn = {}
+    real = study_figures.save_figure
+
+    def save(fig, path):  # the real one, watched: its matplotlib figure is what is checked
+        drawn[path.name] = fig
+        return real(fig, path)
+
+    monkeypatch.setattr(study_figures, "save_figure", save)
+    main(["report", "1", "--db", str(study_db), "--out", str(tmp_path / "r")])  # returns: exit 0
+    for name in ("study_savings.png", "study_deflection.png", "study_spring_energy.png"):
+        labelled = [ax.get_xlabel() for ax in drawn[name].axes if ax.get_xlabel()]
+        assert labelled and set(labelled) == {"spring_stiffness, Nm/rad"}, name
+
+
 def test_continuing_a_finished_study_adds_nothing(study_db, experiment_file, tmp_path):
     db = tmp_path / "copy.db"
     shutil.copy(study_db, db)
