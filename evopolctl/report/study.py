@@ -110,7 +110,8 @@ def savings_figure(path: Path, points: list[dict], axis: Axis) -> Path:
 def spring_figure(path: Path, points: list[dict], axis: Axis, key: str, ylabel: str, title: str,
                   limit: float | None = None) -> Path:
     """A spring number of the learned best (mean +- std over seeds) and of the best constant
-    height (grey squares) against the swept value; ``limit`` a dashed line."""
+    height (grey squares) against the swept value; ``limit`` (the task's deflection limit, deg) a
+    dashed line."""
     fig, ax = plt.subplots(figsize=(8, 4.5))
     _draw_lines(ax, _lines(points, axis, lambda v: v[key]))
     const = [(axis.x(p["overrides"][axis.path]), p["best_constant"][key]) for p in points if p.get("best_constant")]
@@ -118,7 +119,7 @@ def spring_figure(path: Path, points: list[dict], axis: Axis, key: str, ylabel: 
         x, y = zip(*const)
         ax.plot(x, y, "s", color=COLOURS["sweep"], ms=8, mfc="none", label="best constant height")
     if limit is not None:
-        ax.axhline(limit, color="black", ls="--", lw=0.8, label=f"limit {limit:g}")
+        ax.axhline(limit, color="black", ls="--", lw=0.8, label=f"limit {limit:g} deg (deflection_limit_deg)")
     ax.set(ylabel=ylabel, title=title)
     axis.style(ax)
     ax.legend(fontsize=8)

@@ -128,12 +128,12 @@ def rewards_png(out: Path, run: RunInfo, rollouts: list, label: str) -> tuple[st
 
 
 def _finish(out: Path, run: RunInfo, summary: dict, entries: list[tuple[str, str]], sections: str = "") -> dict:
-    """Write summary.json and index.html (headline first, then ``sections``, HTML, then the
-    experiment's settings); returns the summary."""
+    """Write summary.json and index.html (headline first, then ``sections``, HTML; the links and
+    the experiment's settings before the figures); returns the summary."""
     (out / "summary.json").write_text(dumps(summary, indent=2) + "\n")
     entries.append(("summary.json", "Summary (JSON)"))
     write_index(out / "index.html", f"evopolctl report: run {run.run_id} ({run.name})", entries,
-                headline_rows(summary), sections + settings_section(run))
+                headline_rows(summary), sections, settings_section(run))
     return summary
 
 
@@ -270,8 +270,9 @@ def page(path: Path, title: str, body: str) -> None:
 
 
 def write_index(path: Path, title: str, entries: list[tuple[str, str]],
-                headline: list[tuple[str, str]] = (), sections: str = "") -> None:
-    """A run's page: the headline table, ``sections`` (HTML), links to every file, then every figure."""
+                headline: list[tuple[str, str]] = (), sections: str = "", settings: str = "") -> None:
+    """A run's page: the headline table, ``sections`` (HTML), links to every file, ``settings``
+    (HTML: the experiment's), then every figure."""
     parts = []
     if headline:
         parts.append(html_table(None, [[what, value] for what, value in headline]))
@@ -279,6 +280,8 @@ def write_index(path: Path, title: str, entries: list[tuple[str, str]],
         parts.append(sections)
     parts.append("<ul>" + "".join(f"<li>{link(name, caption)} ({html.escape(name)})</li>" for name, caption in entries)
                  + "</ul>")
+    if settings:
+        parts.append(settings)
     for name, caption in entries:
         if name.endswith((".png", ".gif")):
             cap = html.escape(caption)

@@ -22,7 +22,7 @@ from evopolctl.store.domain import RolloutStatus
 from evopolctl.store.store import RolloutStore
 from evopolctl.study import summarize_study
 
-from tests.walking.conftest import short_toml
+from tests.walking.conftest import WALKING_SHORT, short_toml
 
 pytestmark = pytest.mark.slow
 
@@ -261,6 +261,9 @@ def test_the_study_figures_name_the_swept_setting_with_its_unit(study_db, tmp_pa
     for name in ("study_savings.png", "study_deflection.png", "study_spring_energy.png"):
         labelled = [ax.get_xlabel() for ax in drawn[name].axes if ax.get_xlabel()]
         assert labelled and set(labelled) == {"spring_stiffness, Nm/rad"}, name
+    legend = [t.get_text() for t in drawn["study_deflection.png"].axes[0].get_legend().get_texts()]
+    limit = [text for text in legend if text.startswith("limit")]
+    assert limit == [f"limit {load_experiment(WALKING_SHORT).task.deflection_limit_deg:g} deg (deflection_limit_deg)"]
 
 
 def test_continuing_a_finished_study_adds_nothing(study_db, experiment_file, tmp_path):
