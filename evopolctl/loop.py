@@ -17,28 +17,27 @@ from __future__ import annotations
 import contextlib
 import dataclasses
 import math
-import os
 import signal
 import threading
 import time
 from dataclasses import dataclass
-from typing import Any, Callable, Iterable, Iterator, Mapping, Protocol
+from typing import Any, Callable, Iterable, Iterator, Mapping
 
 import numpy as np
-from pydantic import ValidationError
 
-from evopolctl.coman import MODEL_VERSION
-from evopolctl.config import Experiment, ScheduleKind, load_experiment
-from evopolctl.errors import BadInput, EvopolError, ResumeRefused, RolloutAborted, RunNotFound, StoreError
-from evopolctl.learners.power import Candidate, EliteEntry, PoWER
-from evopolctl.learners.schedules import Progress, initial_resolution, next_resolution
+from evopolctl.config import Experiment
+from evopolctl.errors import ConfigError, EvopolError, ResumeRefused, RolloutAborted, RunNotFound, StoreError
+from evopolctl.learners.base import Candidate, Capability, Learner
+from evopolctl.learners.power import PoWER
+from evopolctl.learners.schedules import initial_resolution, next_resolution
 from evopolctl.learners.sweep import ConstantSweep
 from evopolctl.policy import SplinePolicy
+from evopolctl.runs import experiment_of, run_config
 from evopolctl.store.domain import Lease, Reparametrization, Rollout, RolloutRecord, RunInfo, RunStatus
 from evopolctl.store.errors import LeaseLost, RunDeleted
 from evopolctl.store.store import EncodedRollout, RolloutStore, encode_rollout, lease_ttl
 from evopolctl.tasks import Outcome, RolloutStatus, SeededTask, Task, make_task, rollout_seed
-from evopolctl.tasks.user import failure_budget, source_of
+from evopolctl.tasks.user import failure_budget
 
 #: The comparison variants learned by a baseline learner instead of PoWER.
 BASELINES = ("cma", "sweep")
@@ -71,42 +70,31 @@ class RolloutEvent:
     resolution: int
 
 
-def new_learner(experiment: Experiment, task: Task, seed: int) -> PoWER:
-    """A fresh learner for ``experiment`` at its schedule's initial resolution."""
+def learner_class(variant: str | None) -> type[Learner]:
+    """The learner of a comparison's ``variant`` (None: a plain run): PoWER, or a baseline."""
+    if variant == "cma":
+        from evopolctl.learners.cmaes import CMAES
+
+        return CMAES
+    return ConstantSweep if variant == "sweep" else PoWER
+
+
+def make_learner(variant: str | None, experiment: Experiment, task: Task, seed: int,
+                 sweep_points: int = SWEEP_POINTS) -> Learner:
+    """A fresh learner of ``variant``: PoWER at the schedule's initial resolution; CMA-ES at
+    ``knots_to`` knots with PoWER's budget; the sweep's ``sweep_points`` constants."""
     lp = experiment.learner
-    k = initial_resolution(experiment.schedule)
+    cls = learner_class(variant)
+    k = initial_resolution(experiment.schedule) if cls is PoWER else experiment.schedule.knots_to
     initial = task.initial(k) if lp.initial is None else lp.initial
-    return PoWER(seed=seed, n_iter=lp.n_iter, sigma=lp.sigma, variance=lp.variance, decay=lp.decay,
-                 initial=initial, n_knots=k, dims=task.dims, cyclic=task.cyclic, batch_size=lp.batch_size)
-
-
-class Learner(Protocol):
-    """What the loop needs of a learner: PoWER's ask/tell shape (:mod:`evopolctl.learners`)."""
-
-    n_rollouts: int
-    done: bool
-    resolution: int
-    best: EliteEntry | None
-
-    def ask_batch(self) -> list[Candidate]: ...
-
-    def tell(self, candidate: Candidate, reward: float, stored_as: int | None = None) -> bool: ...
-
-    def state(self) -> dict: ...
-
-
-def baseline_learner(variant: str, experiment: Experiment, task: Task, seed: int,
-                     sweep_points: int = SWEEP_POINTS) -> Learner:
-    """The learner of a ``cma`` or ``sweep`` run (CMA-ES at ``knots_to`` knots, PoWER's budget)."""
-    lp, k = experiment.learner, experiment.schedule.knots_to
-    initial = task.initial(k) if lp.initial is None else lp.initial
-    if variant == "sweep":
+    if cls is PoWER:
+        return PoWER(seed=seed, n_iter=lp.n_iter, sigma=lp.sigma, variance=lp.variance, decay=lp.decay,
+                     initial=initial, n_knots=k, dims=task.dims, cyclic=task.cyclic, batch_size=lp.batch_size)
+    if cls is ConstantSweep:
         first = float(np.mean(initial))  # the initial policy's constant (every task starts constant)
         return ConstantSweep(sweep_points, first, 3 if task.cyclic else 2, task.dims, task.cyclic)
-    from evopolctl.learners.cmaes import CMAES
-
-    return CMAES(seed=seed, n_rollouts=lp.n_rollouts, initial=initial, n_knots=k, dims=task.dims,
-                 sigma0=lp.cma_sigma0 or math.sqrt(lp.variance), cyclic=task.cyclic)
+    return cls(seed=seed, n_rollouts=lp.n_rollouts, initial=initial, n_knots=k, dims=task.dims,
+               sigma0=lp.cma_sigma0 or math.sqrt(lp.variance), cyclic=task.cyclic)
 
 
 @dataclass(frozen=True)
@@ -117,30 +105,38 @@ class Standing:
 
     run: RunInfo
     next_index: int                  # the store's next rollout index (ahead of the learner's after aborts)
-    state: dict | None               # PoWER: the latest stored learner state (None: a fresh run)
-    told: tuple[Rollout, ...] = ()   # baselines: the stored told rollouts, replayed
+    state: dict | None               # the latest stored learner state (None: a fresh run)
+    told: tuple[Rollout, ...] = ()   # a learner that replays: the stored told rollouts
 
 
 def standing(store: RolloutStore, run: RunInfo) -> Standing:
     """What :func:`learner_at` needs of ``run``, read from the store."""
     n_rollouts = store.get_run(run.run_id).n_rollouts
-    if run.config.get("variant") in BASELINES:
-        return Standing(run, n_rollouts, None, tuple(store.rollouts(run.run_id, told=True)))
-    return Standing(run, n_rollouts, store.latest_state(run.run_id))
+    state = store.latest_state(run.run_id)
+    if learner_class(run.config.get("variant")).capabilities & Capability.RESTORES:
+        return Standing(run, n_rollouts, state)
+    return Standing(run, n_rollouts, state, tuple(store.rollouts(run.run_id, told=True)))
 
 
 def learner_at(where: Standing, experiment: Experiment, task: Task) -> Learner:
     """The learner of a run where its last stored rollout left it.
 
-    PoWER restores its stored state. The baselines resume by replay: a new learner with the
-    run's seed is asked again and told each stored reward, which must ask for the stored
-    policies, bit for bit (else :class:`ResumeRefused`).
+    A learner that restores (:attr:`~evopolctl.learners.base.Capability.RESTORES`: PoWER) is
+    rebuilt from its stored state. Any other resumes by replay: a new learner with the run's
+    seed is asked again and told each stored reward, which must ask for the stored policies,
+    bit for bit, under the same third-party optimizer as the stored state names (else
+    :class:`ResumeRefused`).
     """
     run = where.run
     variant = run.config.get("variant")
-    if variant not in BASELINES:
-        return PoWER.from_state(where.state) if where.state else new_learner(experiment, task, run.seed)
-    learner = baseline_learner(variant, experiment, task, run.seed, run.config.get("sweep_points") or SWEEP_POINTS)
+    learner = make_learner(variant, experiment, task, run.seed, run.config.get("sweep_points") or SWEEP_POINTS)
+    if learner.capabilities & Capability.RESTORES:
+        return type(learner).from_state(where.state) if where.state else learner
+    stored_with = (where.state or {}).get("replays")
+    if where.told and stored_with is not None and stored_with != learner.replays:
+        raise ResumeRefused(f"run {run.run_id} ({run.name}): its {variant} rollouts were made by {stored_with}; this "
+                            f"environment has {learner.replays}, whose replay may ask for other policies; install "
+                            f"{stored_with.replace(' ', '==')} to resume it")
     for stored in where.told:
         (candidate,) = learner.ask_batch()
         if not np.array_equal(_stored_knots(candidate.params), stored.knots):
@@ -150,91 +146,18 @@ def learner_at(where: Standing, experiment: Experiment, task: Task) -> Learner:
     return learner
 
 
-def setting_table(doc: dict, path: str) -> tuple[dict, str]:
-    """The table of an experiment document that holds the setting at dotted ``path``, and the
-    setting's key in it: ``setting_table(doc, "task.sim.kp")`` is ``(doc["task"]["sim"], "kp")``.
+def check_knots(experiment: Experiment, task: Task) -> None:
+    """Refuse a schedule that starts with fewer knots than ``task``'s policy takes (a cyclic
+    policy of a python task needs 3: only its built task says it is cyclic).
 
     Raises
     ------
-    BadInput
-        A part of the path is not a table, or the last part names nothing there.
+    ConfigError
+        Naming the schedule's field, before any run exists.
     """
-    *parents, leaf = path.split(".")
-    table = doc
-    for key in parents:
-        table = table.get(key) if isinstance(table, dict) else None
-        if not isinstance(table, dict):
-            raise BadInput(f"{path}: {key!r} is not a table of the experiment")
-    if leaf not in table:
-        raise BadInput(f"{path}: the experiment has no setting {leaf!r} there")
-    return table, leaf
-
-
-def with_overrides(experiment: Experiment, overrides: Mapping[str, Any] | None) -> Experiment:
-    """``experiment`` with settings replaced: ``{"task.sim.spring_stiffness": 1000.0, ...}``,
-    dotted paths into the experiment's document, validated as a file would be.
-
-    Raises
-    ------
-    BadInput
-        A path that names no setting, or a value the setting does not take (naming both).
-    """
-    if not overrides:
-        return experiment
-    doc = experiment.model_dump(mode="json")
-    for path, value in overrides.items():
-        table, leaf = setting_table(doc, path)
-        table[leaf] = value
-    try:
-        return Experiment.model_validate(doc)
-    except ValidationError as exc:
-        problems = "; ".join(f"{'.'.join(map(str, e['loc']))}: {e['msg']}" for e in exc.errors())
-        raise BadInput(f"{', '.join(f'{k}={v!r}' for k, v in overrides.items())}: {problems}") from None
-
-
-def run_config(experiment: Experiment, *, source: str | None, group: str | None = None,
-               variant: str | None = None, sweep_points: int | None = None, task: Task | None = None,
-               overrides: Mapping[str, Any] | None = None, study: str | None = None) -> dict:
-    """What the store keeps as a run's config: the validated experiment (with ``overrides``
-    applied; the overrides are kept as well, and the ``study`` they belong to) and where it came
-    from (and, for a task of other code, ``task``: which entry and package version built it)."""
-    doc = {"experiment": experiment.model_dump(mode="json"), "source": source, "group": group, "variant": variant}
-    if overrides:
-        doc["overrides"], doc["study"] = dict(overrides), study
-    if experiment.task.kind == "walking":
-        doc["model"] = MODEL_VERSION
-    if sweep_points is not None:
-        doc["sweep_points"] = sweep_points
-    if source_of(task) is not None:
-        doc["task"] = source_of(task)
-    return doc
-
-
-def model_version(run: RunInfo) -> int | None:
-    """The version of the COMAN model a walking run was learned on (runs from before versions
-    were stored are 1); None for another task."""
-    if run.config["experiment"].get("task", {}).get("kind") != "walking":
-        return None
-    return run.config.get("model", 1)
-
-
-def controller_of(experiment: Mapping[str, Any]) -> str | None:
-    """The controller a stored (JSON) experiment document drives the MuJoCo model with (runs from
-    before the setting existed had ``ideal``); None for a task without one."""
-    task = experiment.get("task", {})
-    if task.get("kind") != "walking" or task.get("executor", "mujoco") != "mujoco":
-        return None
-    return task.get("sim", {}).get("controller", "ideal")
-
-
-def experiment_of(run: RunInfo) -> Experiment:
-    """The experiment a run was started with, as stored (for a walking run of model 1, without
-    the gait's ``waist_above_com``, which model 2 replaced by the model's own CoM)."""
-    doc = run.config["experiment"]
-    if model_version(run) == 1:
-        gait = {k: v for k, v in doc["task"].get("gait", {}).items() if k != "waist_above_com"}
-        doc = {**doc, "task": {**doc["task"], "gait": gait}}
-    return Experiment.model_validate(doc)
+    message = experiment.knots_problem(bool(task.cyclic))
+    if message is not None:
+        raise ConfigError(message)
 
 
 def planned_rollouts(run: RunInfo, task: Task) -> int:
@@ -242,7 +165,7 @@ def planned_rollouts(run: RunInfo, task: Task) -> int:
     (its points, and the initial policy's constant first when it is not one of them)."""
     experiment = experiment_of(run)
     if run.config.get("variant") == "sweep":
-        sweep = baseline_learner("sweep", experiment, task, run.seed, run.config.get("sweep_points") or SWEEP_POINTS)
+        sweep = make_learner("sweep", experiment, task, run.seed, run.config.get("sweep_points") or SWEEP_POINTS)
         return sweep.n_rollouts
     return experiment.learner.n_rollouts
 
@@ -256,38 +179,12 @@ def start_run(store: RolloutStore, experiment: Experiment, *, seed: int | None =
     ``experiment`` has its ``overrides`` applied already (:func:`with_overrides`). Without
     ``name`` the run is named after the experiment (its ``name``, else its task) and its id."""
     seed = experiment.seed if seed is None else seed
+    if task is not None:
+        check_knots(experiment, task)
     config = run_config(experiment, source=source, group=group, variant=variant, sweep_points=sweep_points, task=task,
                         overrides=overrides, study=study)
     return store.create_run(name=name, task=experiment.task.kind, config=config,
                             config_hash=experiment.config_hash(), seed=seed, name_prefix=experiment.name)
-
-
-def check_resumable(run: RunInfo) -> None:
-    """Refuse to resume a finished run, a walking run of another version of the COMAN model, or
-    one whose experiment file has changed since (for a comparison's run: the file as that run's
-    variant reads it)."""
-    if run.status is RunStatus.FINISHED:
-        raise ResumeRefused(f"run {run.run_id} ({run.name}) is finished: all {run.n_rollouts} rollouts are stored")
-    model = model_version(run)
-    if model not in (None, MODEL_VERSION):
-        raise ResumeRefused(
-            f"run {run.run_id} ({run.name}) was learned on version {model} of the COMAN model; this evopolctl "
-            f"simulates version {MODEL_VERSION} (docs/coman-model.md, 'Model versions'), so its rollouts would not "
-            "continue the same robot; start a new run with `evopolctl learn`")
-    source = run.config.get("source")
-    if source and os.path.exists(source):
-        experiment = variant_experiment(with_overrides(load_experiment(source), run.config.get("overrides")),
-                                        run.config.get("variant"))
-        stored, now = controller_of(run.config["experiment"]), controller_of(experiment.model_dump(mode="json"))
-        if stored != now:
-            raise ResumeRefused(
-                f"run {run.run_id} ({run.name}) ran its rollouts under controller = {stored!r}; {source} now asks "
-                f"for {now!r}: a run is learned under one controller; start a new run with `evopolctl learn`")
-        current = experiment.config_hash()
-        if current != run.config_hash:
-            raise ResumeRefused(
-                f"run {run.run_id} ({run.name}) was started from {source}, which has changed since; "
-                "start a new run with `evopolctl learn` or restore the file")
 
 
 #: The signals that stop learning: held during a commit (Ctrl-C; SIGTERM and SIGHUP, which
@@ -337,17 +234,16 @@ def _record(candidate: Candidate, outcome: Outcome, duration: float, stored_as: 
 
 def tell_and_grow(learner: Learner, experiment: Experiment, candidate: Candidate, outcome: Outcome,
                   duration: float, stored_as: int | None = None) -> tuple[RolloutRecord, list[Reparametrization]]:
-    """Tell one executed rollout and, when that completed a PoWER iteration, apply the schedule
-    (the baselines learn at one resolution).
+    """Tell one executed rollout and, when that completed an iteration of a learner that grows
+    (:attr:`~evopolctl.learners.base.Capability.GROWS`), apply the schedule (the baselines
+    learn at one resolution).
 
     ``stored_as`` is the rollout's index in the store (default: the candidate's). Returns
     what the store records with the learner's new state.
     """
     regrown = []
-    if learner.tell(candidate, outcome.reward, stored_as) and isinstance(learner, PoWER):
-        target = next_resolution(experiment.schedule, Progress(
-            iteration=learner.iterations_done + 1, n_iter=learner.n_iter, resolution=learner.resolution,
-            last_grown=learner.last_grown, best_history=tuple(learner.best_history)))
+    if learner.tell(candidate, outcome.reward, stored_as) and learner.capabilities & Capability.GROWS:
+        target = next_resolution(experiment.schedule, learner.progress())
         regrown = [
             Reparametrization(rollout_index=g.rollout_index, resolution=g.resolution,
                               knots=_stored_knots(g.params),
@@ -474,10 +370,11 @@ class HeldRun:
 
     def __init__(self, store: RolloutStore, run: RunInfo):
         self.run, self.done = run, False
+        # a python task's run stops at task.max_failures rollouts that failed in its code; read
+        # before the lease is taken, so that a run this fails on is not left held
+        self._failures = failure_budget(experiment_of(run).task, lambda: store.rollouts(run.run_id, told=True))
         self._store, self._lease = store, store.acquire_lease(run.run_id)
         self._heartbeat = _Heartbeat(store, self._lease)
-        # a python task's run stops at task.max_failures rollouts that failed in its code
-        self._failures = failure_budget(experiment_of(run).task, lambda: store.rollouts(run.run_id, told=True))
 
     def commit(self, step: Step, on_rollout: Callable[[RolloutEvent], None] | None = None) -> None:
         """Store one step in one transaction (Ctrl-C held until it is committed).
@@ -553,15 +450,3 @@ def learn(store: RolloutStore, run: RunInfo, *, experiment: Experiment | None = 
             held.commit(step, on_rollout)
         held.done = learner.done
     return store.get_run(run.run_id)
-
-
-def fixed_variant(experiment: Experiment) -> Experiment:
-    """The same experiment with a fixed resolution of ``knots_to`` knots (the paper's baseline)."""
-    schedule = experiment.schedule.model_copy(update={"kind": ScheduleKind.FIXED})
-    return experiment.model_copy(update={"schedule": schedule})
-
-
-def variant_experiment(experiment: Experiment, variant: str | None) -> Experiment:
-    """What a comparison's ``variant`` learns of ``experiment``: ``fixed`` at ``knots_to``
-    knots throughout; every other variant (and a plain run, None) the file as it is."""
-    return fixed_variant(experiment) if variant == "fixed" else experiment

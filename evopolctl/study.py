@@ -18,9 +18,9 @@ from typing import Any, Callable
 import numpy as np
 
 from evopolctl.config import WalkingTaskParams
-from evopolctl.compare import energy_summary, group_runs, summarize, walked
+from evopolctl.groups import energy_summary, group_runs, summarize, walked
 from evopolctl.errors import StudyNotFound
-from evopolctl.loop import experiment_of
+from evopolctl.runs import experiment_of, on_this_model
 from evopolctl.sim.params import Controller
 from evopolctl.spectrum import detrended, dominant_frequency
 from evopolctl.store.domain import Rollout, RunInfo, RunStatus
@@ -42,8 +42,15 @@ METRICS: dict[str, Callable[[Rollout], float]] = {
 
 
 def study_names(store: RolloutStore) -> list[str]:
-    """The studies of the store, in the order their first runs were created."""
-    return list(dict.fromkeys(run.config["study"] for run in store.list_runs() if run.config.get("study")))
+    """The studies of the store, in the order their first runs were created (read from the
+    runs of the groups that can be a study's point: :func:`~evopolctl.compare.point_group`)."""
+    return list(dict.fromkeys(run.config["study"] for group in store.groups() if ":" in group
+                              for run in store.list_runs(group=group)[:1] if run.config.get("study")))
+
+
+def study_runs(store: RolloutStore, study: str) -> list[RunInfo]:
+    """The runs of ``study``, oldest first: those of its point groups (``STUDY:...``)."""
+    return [run for run in store.list_runs(group_prefix=f"{study}:") if run.config.get("study") == study]
 
 
 def study_groups(store: RolloutStore, study: str) -> list[tuple[dict, str]]:
@@ -55,9 +62,8 @@ def study_groups(store: RolloutStore, study: str) -> list[tuple[dict, str]]:
         No run of the store belongs to ``study``; the message names the studies there are.
     """
     seen: dict[str, dict] = {}
-    for run in store.list_runs():
-        if run.config.get("study") == study and run.config["group"] not in seen:
-            seen[run.config["group"]] = run.config["overrides"]
+    for run in study_runs(store, study):
+        seen.setdefault(run.group, run.config["overrides"])
     if not seen:
         names = study_names(store)
         raise StudyNotFound(f"no study {study!r} in the store; "
@@ -70,13 +76,13 @@ def list_studies(store: RolloutStore) -> list[dict]:
     """Each study: its name, swept settings (path -> values, in order) and run counts."""
     docs = []
     for name in study_names(store):
-        runs = [run for run in store.list_runs() if run.config.get("study") == name]
+        runs = study_runs(store, name)
         swept: dict[str, list] = {}
         for run in runs:
             for path, value in run.config["overrides"].items():
                 if value not in swept.setdefault(path, []):
                     swept[path].append(value)
-        docs.append({"study": name, "swept": swept, "n_points": len({run.config["group"] for run in runs}),
+        docs.append({"study": name, "swept": swept, "n_points": len({run.group for run in runs}),
                      "n_runs": len(runs), "n_finished": sum(run.status is RunStatus.FINISHED for run in runs)})
     return docs
 
@@ -94,9 +100,9 @@ def summarize_study(store: RolloutStore, study: str) -> dict:
     - ``variants``: per learned variant, ``per_seed`` (one dict per finished run, see
       :func:`seed_summary`) and the mean and population std over seeds of each of its numbers;
     - ``modes``: the robot's lightly damped linear modes at the point's settings
-      (:func:`lightly_damped_modes`).
+      (:func:`lightly_damped_modes`); none for a study learned on another version of the model.
 
-    Another task's point has ``comparison``: :func:`evopolctl.compare.summarize` without the
+    Another task's point has ``comparison``: :func:`evopolctl.groups.summarize` without the
     per-rollout curves.
     """
     return {"study": study, "points": [_point(store, overrides, group) for overrides, group in study_groups(store, study)]}
@@ -121,7 +127,8 @@ def _point(store: RolloutStore, overrides: dict, group: str) -> dict:
         if per_seed:
             doc["variants"][variant] = {"runs": [s["run"] for s in per_seed], "seeds": [s["seed"] for s in per_seed],
                                         **_spread(per_seed), "per_seed": per_seed}
-    doc["modes"] = lightly_damped_modes(experiment_of(every[0]).task)
+    # today's model's modes: a study learned on another model has none (its robot is not today's)
+    doc["modes"] = lightly_damped_modes(experiment_of(every[0]).task) if on_this_model(every[0]) else []
     return doc
 
 

@@ -12,9 +12,8 @@ from pathlib import Path
 
 import numpy as np
 
-from evopolctl.compare import group_runs, summarize
+from evopolctl.groups import group_runs, summarize
 from evopolctl.report import figures
-from evopolctl.report.summary import knot_texts, rewards_png
 from evopolctl.store.domain import Rollout, RunInfo
 from evopolctl.store.store import RolloutStore
 from evopolctl.tasks.user import ERROR_KEY
@@ -74,7 +73,7 @@ def generic_report(store: RolloutStore, run: RunInfo, out: Path, summary: dict) 
     if not rollouts:
         return entries, summary
     label = source.get("label", run.task)
-    entries.append(rewards_png(out, run, rollouts, f"run {run.run_id} ({label})"))
+    entries.append(figures.rewards_png(out, run, rollouts, f"run {run.run_id} ({label})"))
     policy_figure(out / "policies.png", rollouts, bool(source.get("cyclic", False)), f"run {run.run_id}: all rollouts")
     entries.append(("policies.png", "The policy of every rollout, the best in red"))
     best = figures._best(rollouts)
@@ -89,6 +88,6 @@ def generic_report(store: RolloutStore, run: RunInfo, out: Path, summary: dict) 
         curves = {v: (np.asarray(e["mean"]), np.asarray(e["std"])) for v, e in doc["variants"].items() if v != "sweep"}
         runs = group_runs(store, group)
         figures.convergence_figure(out / "convergence.png", curves, f"{label}: mean +- std over {len(runs['evolving'])} seeds",
-                                   knot_texts(runs))
+                                   figures.knot_texts(runs))
         entries.append(("convergence.png", "Convergence per variant, mean +- std over seeds"))
     return entries, summary

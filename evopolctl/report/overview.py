@@ -14,7 +14,7 @@ import json
 from pathlib import Path
 from typing import Protocol
 
-from evopolctl.compare import headline_text, summarize
+from evopolctl.groups import headline_text, summarize
 from evopolctl.errors import EvopolError
 from evopolctl.headline import headlines
 from evopolctl.report.stamp import current, stamp_of

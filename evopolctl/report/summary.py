@@ -15,11 +15,10 @@ from pathlib import Path
 
 import numpy as np
 
-from evopolctl.compare import DEFAULT_VARIANTS, group_runs, headline_text, reward_matrix, summarize
-from evopolctl.headline import figure_of, headline_of
+from evopolctl.groups import DEFAULT_VARIANTS, group_runs, headline_text, reward_matrix, summarize
+from evopolctl.headline import headline_of
 from evopolctl.jsondoc import dumps
-from evopolctl.config import ScheduleKind
-from evopolctl.loop import experiment_of
+from evopolctl.runs import experiment_of
 from evopolctl.report import figures
 from evopolctl.report.stamp import stamp_of, write_stamp
 from evopolctl.store.domain import RunInfo
@@ -79,7 +78,7 @@ def _draw(store: RolloutStore, run: RunInfo, out: Path) -> dict:
     fig_rollouts, fig_convergence = PAPER_FIGURES.get(run.task, ("", ""))
     entries: list[tuple[str, str]] = []
     summary = run_summary(run, rollouts)
-    entries.append(rewards_png(out, run, rollouts, f"run {run.run_id}"))
+    entries.append(figures.rewards_png(out, run, rollouts, f"run {run.run_id}"))
     obstacle_task = task if isinstance(task, ObstacleTask) else None
 
     group = run.config.get("group")
@@ -89,7 +88,7 @@ def _draw(store: RolloutStore, run: RunInfo, out: Path) -> dict:
         summary["comparison"] = {v: {k: e[k] for k in e if k not in ("mean", "std")} for v, e in doc["variants"].items()}
         # A sweep's rollouts are not a learning curve: only learners are drawn.
         curves = {v: (np.asarray(e["mean"]), np.asarray(e["std"])) for v, e in doc["variants"].items() if v != "sweep"}
-        knots = knot_texts(runs)
+        knots = figures.knot_texts(runs)
         figures.convergence_figure(out / "convergence.png", curves,
                                    f"{fig_convergence}: mean +- std over {len(runs['evolving'])} seeds", knots)
         entries.append(("convergence.png", f"{fig_convergence}: convergence, fixed vs evolving, mean +- std over seeds"))
@@ -104,27 +103,6 @@ def _draw(store: RolloutStore, run: RunInfo, out: Path) -> dict:
     entries.insert(0, ("rollouts.png", f"{fig_rollouts}: all rollouts, the best in red"))
 
     return _finish(out, run, summary, entries)
-
-
-def knot_texts(runs: dict[str, list[RunInfo]]) -> dict[str, str]:
-    """The knots of the fixed and evolving variants of a comparison (``group_runs``), in
-    words, each from its own runs' schedule (a fixed run stores ``kind = "fixed"``)."""
-    texts = {}
-    for variant in ("fixed", "evolving"):
-        if runs.get(variant):
-            sp = experiment_of(runs[variant][0]).schedule
-            texts[variant] = (f"{sp.knots_to} knots" if sp.kind is ScheduleKind.FIXED
-                              else f"{sp.knots_from} -> {sp.knots_to} knots ({sp.kind.value})")
-    return texts
-
-
-def rewards_png(out: Path, run: RunInfo, rollouts: list, label: str) -> tuple[str, str]:
-    """Draw ``rewards.png``: the task's own figure per rollout over the reward and the knots;
-    returns its entry (file, caption)."""
-    figure = figure_of(run)
-    shown = "reward" if figure.key is None else f"{figure.quantity} and reward"
-    figures.reward_figure(out / "rewards.png", rollouts, f"{label}: {shown} per rollout", figure)
-    return "rewards.png", f"{shown.capitalize()} per rollout, and the number of knots"
 
 
 def _finish(out: Path, run: RunInfo, summary: dict, entries: list[tuple[str, str]], sections: str = "") -> dict:
@@ -215,7 +193,7 @@ def _walking(store: RolloutStore, run: RunInfo, experiment, out: Path) -> dict:
 
     rollouts = store.rollouts(run.run_id, told=True)
     summary = run_summary(run, rollouts)
-    drawn = rewards_png(out, run, rollouts, f"run {run.run_id}")
+    drawn = figures.rewards_png(out, run, rollouts, f"run {run.run_id}")
     entries, walking = walking_report(store, run, experiment.task, out)
     entries.append(drawn)
     summary.update(walking)

@@ -20,10 +20,11 @@ from matplotlib.patches import Polygon, Rectangle  # noqa: E402
 from scipy.spatial import ConvexHull  # noqa: E402
 
 from evopolctl.coman import GEOMETRY, JOINT_NAMES, SAGITTAL_JOINTS, SEA_JOINTS  # noqa: E402
-from evopolctl.compare import energy_summary, group_runs  # noqa: E402
+from evopolctl.groups import energy_summary, group_runs  # noqa: E402
 from evopolctl.config import WalkingTaskParams  # noqa: E402
 from evopolctl.policy import SplinePolicy  # noqa: E402
 from evopolctl.report.figures import COLOURS, save_figure, written  # noqa: E402
+from evopolctl.runs import on_this_model  # noqa: E402
 from evopolctl.spectrum import spectrum  # noqa: E402
 from evopolctl.store.domain import Rollout, RolloutStatus, RunInfo, RunStatus  # noqa: E402
 from evopolctl.store.store import RolloutStore  # noqa: E402
@@ -209,13 +210,15 @@ def deflection_figure(path: Path, t: np.ndarray, fixed: np.ndarray, learned: np.
 
 
 def spectrum_figure(path: Path, freq: np.ndarray, amp: np.ndarray, freq_base: np.ndarray, amp_base: np.ndarray,
-                    dominant: float, band: tuple[float, float]) -> Path:
-    """The learned CoM height's spectrum against the model's vertical resonance band."""
+                    dominant: float, band: tuple[float, float] | None) -> Path:
+    """The learned CoM height's spectrum against the model's vertical resonance band (None: a
+    run of another model, whose band is not today's model's)."""
     fig, ax = plt.subplots(figsize=(8, 4))
     ax.semilogy(freq_base, amp_base * 1000, color="tab:green", lw=1, label="initial (constant height)")
     ax.semilogy(freq, amp * 1000, color="purple", lw=1.2, label=f"learned; dominant {dominant:.2f} Hz")
-    ax.axvspan(*band, color="orange", alpha=0.3, label=f"model's vertical resonance {band[0]:.1f}-{band[1]:.1f} Hz")
-    top = max(15.0, band[1] * 1.2)
+    if band is not None:
+        ax.axvspan(*band, color="orange", alpha=0.3, label=f"model's vertical resonance {band[0]:.1f}-{band[1]:.1f} Hz")
+    top = max(15.0, band[1] * 1.2) if band else 15.0
     # the y axis spans the data drawn (the spectrum runs on, far lower, beyond the x range)
     drawn = np.concatenate([a[(f > 0) & (f <= top)] for f, a in ((freq, amp), (freq_base, amp_base))]) * 1000
     drawn = drawn[drawn > 0]
@@ -285,10 +288,9 @@ def resonance_band(params: WalkingTaskParams, heights: tuple[float, float]) -> t
 
 def baseline_runs(store: RolloutStore, run: RunInfo) -> dict[str, list[RunInfo]]:
     """The runs to compare ``run`` with: its comparison group, or else sweeps of the same experiment."""
-    group = run.config.get("group")
-    if group:
-        return {v: lst for v, lst in group_runs(store, group).items() if lst}
-    sweeps = [r for r in store.list_runs() if r.config.get("variant") == "sweep" and r.config_hash == run.config_hash]
+    if run.group:
+        return {v: lst for v, lst in group_runs(store, run.group).items() if lst}
+    sweeps = [r for r in store.list_runs(config_hash=run.config_hash) if r.config.get("variant") == "sweep"]
     return {"sweep": sweeps[-1:]} if sweeps else {}
 
 
@@ -372,7 +374,8 @@ def walking_report(store: RolloutStore, run: RunInfo, params: WalkingTaskParams,
     freq, amp = spectrum(z_best, dt)
     freq_b, amp_b = spectrum(base_tr["com"][win, 2].astype(float), dt)
     dominant = float(freq[1:][np.argmax(amp[1:])])
-    band = resonance_band(params, (float(z_best.min()), float(z_best.max())))
+    # the band is computed on today's model: a run learned on another one keeps no band of its own
+    band = resonance_band(params, (float(z_best.min()), float(z_best.max()))) if on_this_model(run) else None
     spectrum_figure(out / "spectrum.png", freq, amp, freq_b, amp_b, dominant, band)
     entries.append(("spectrum.png", "Spectrum of the learned CoM height against the model's resonance band"))
 
@@ -387,8 +390,8 @@ def walking_report(store: RolloutStore, run: RunInfo, params: WalkingTaskParams,
         "initial_max_deflection_deg": rollouts[0].metrics["max_deflection_deg"],
         "deflection_limit_deg": limit,
         "best_fell": bool(best.metrics.get("fell")),
-        "dominant_frequency_hz": dominant, "resonance_band_hz": list(band),
-        "dominant_in_resonance_band": bool(band[0] <= dominant <= band[1]),
+        "dominant_frequency_hz": dominant, "resonance_band_hz": list(band) if band else None,
+        "dominant_in_resonance_band": bool(band[0] <= dominant <= band[1]) if band else None,
         "best_com_height_m": [float(z_best.min()), float(z_best.max())],
         "heel_strike_phases": strikes.tolist(),
     })
