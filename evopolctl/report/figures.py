@@ -6,6 +6,9 @@ store itself.
 
 from __future__ import annotations
 
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
+from contextvars import ContextVar
 from pathlib import Path
 
 import matplotlib
@@ -15,8 +18,10 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 from matplotlib.patches import Rectangle  # noqa: E402
 
+from evopolctl.config import ScheduleKind  # noqa: E402
 from evopolctl.headline import REWARD, Figure, figure_of  # noqa: E402
 from evopolctl.policy import SplinePolicy  # noqa: E402
+from evopolctl.runs import experiment_of  # noqa: E402
 from evopolctl.store.domain import Rollout, RunInfo  # noqa: E402
 from evopolctl.tasks.function import target  # noqa: E402
 from evopolctl.tasks.obstacles import ObstacleTask  # noqa: E402
@@ -24,6 +29,27 @@ from evopolctl.tasks.obstacles import ObstacleTask  # noqa: E402
 #: One colour per comparison variant, in every figure that draws several.
 COLOURS = {"evolving": "tab:blue", "fixed": "tab:red", "cma": "tab:orange", "sweep": "tab:gray"}
 
+#: Told the path of each file a report writes (progress per figure); a context variable so
+#: that the figure functions keep their plain signatures.
+_ON_FILE: ContextVar[Callable[[Path], None] | None] = ContextVar("on_file", default=None)
+
+
+@contextmanager
+def watching(on_file: Callable[[Path], None]) -> Iterator[None]:
+    """Call ``on_file(path)`` after each figure (or video) written inside the ``with`` block."""
+    token = _ON_FILE.set(on_file)
+    try:
+        yield
+    finally:
+        _ON_FILE.reset(token)
+
+
+def written(path: Path) -> Path:
+    """Tell the watcher, if any, that ``path`` was written; returns it."""
+    on_file = _ON_FILE.get()
+    if on_file is not None:
+        on_file(path)
+    return path
 
 
 def save_figure(fig, path: Path) -> Path:
@@ -31,7 +57,8 @@ def save_figure(fig, path: Path) -> Path:
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
-    return path
+    return written(path)
+
 
 def _policies(r: Rollout, cyclic: bool = False) -> tuple[SplinePolicy, ...]:
     knots = np.atleast_2d(r.knots)
@@ -86,16 +113,23 @@ def rollouts_figure(path: Path, panels: list[tuple[str, list[Rollout]]], task=No
     return save_figure(fig, path)
 
 
-def convergence_figure(path: Path, curves: dict[str, tuple[np.ndarray, np.ndarray]], title: str) -> Path:
-    """Fig. 4 / 6: mean +- std of the reward per rollout over seeds, per variant."""
+def convergence_figure(path: Path, curves: dict[str, tuple[np.ndarray, np.ndarray]], title: str,
+                       knots: dict[str, str] | None = None) -> Path:
+    """Fig. 4 / 6: mean +- std of the reward per rollout over seeds, per variant; ``knots``
+    (variant -> its knots in words, ``2 -> 10 knots (doubling)``) completes the legend."""
     fig, ax = plt.subplots(figsize=(7, 5))
+    knots = knots or {}
     for name, (mean, std) in curves.items():
         x = np.arange(mean.shape[0])
-        ax.plot(x, mean, color=COLOURS.get(name), lw=2, label=name if name in ("cma", "sweep") else f"{name} knots")
+        ax.plot(x, mean, color=COLOURS.get(name), lw=2, label=f"{name}: {knots[name]}" if name in knots else name)
         ax.errorbar(x[::3], mean[::3], yerr=std[::3], color=COLOURS.get(name), fmt="none", lw=0.8)
-    ax.set(xlabel="number of rollouts", ylabel="return", ylim=(0, 1), xlim=(0, None), title=title)
+    low = min(float(np.min(m - s)) for m, s in curves.values())
+    high = max(float(np.max(m + s)) for m, s in curves.values())
+    # experiments 1 and 2 reward in [0, 1]: the paper's axis; another task's rewards set their own
+    ax.set(xlabel="number of rollouts", ylabel="reward", xlim=(0, None), title=title,
+           **({"ylim": (0, 1)} if 0 <= low and high <= 1 else {}))
     ax.grid(alpha=0.3)
-    ax.legend(loc="lower right")
+    ax.legend(loc="best")
     return save_figure(fig, path)
 
 
@@ -133,3 +167,15 @@ def rewards_png(out: Path, run: RunInfo, rollouts: list, label: str) -> tuple[st
     shown = "reward" if figure.key is None else f"{figure.quantity} and reward"
     reward_figure(out / "rewards.png", rollouts, f"{label}: {shown} per rollout", figure)
     return "rewards.png", f"{shown.capitalize()} per rollout, and the number of knots"
+
+
+def knot_texts(runs: dict[str, list[RunInfo]]) -> dict[str, str]:
+    """The knots of the fixed and evolving variants of a comparison (``group_runs``), in
+    words, each from its own runs' schedule (a fixed run stores ``kind = "fixed"``)."""
+    texts = {}
+    for variant in ("fixed", "evolving"):
+        if runs.get(variant):
+            sp = experiment_of(runs[variant][0]).schedule
+            texts[variant] = (f"{sp.knots_to} knots" if sp.kind is ScheduleKind.FIXED
+                              else f"{sp.knots_from} -> {sp.knots_to} knots ({sp.kind.value})")
+    return texts

@@ -9,6 +9,8 @@ then links every file and shows every figure.
 from __future__ import annotations
 
 import html
+import re
+from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
@@ -18,6 +20,7 @@ from evopolctl.headline import headline_of
 from evopolctl.jsondoc import dumps
 from evopolctl.runs import experiment_of
 from evopolctl.report import figures
+from evopolctl.report.stamp import stamp_of, write_stamp
 from evopolctl.store.domain import RunInfo
 from evopolctl.store.store import RolloutStore
 from evopolctl.tasks import make_task
@@ -40,9 +43,28 @@ def run_summary(run: RunInfo, rollouts: list) -> dict:
             "n_aborted": run.n_rollouts - len(rollouts), "final_reward": rollouts[-1].reward if rollouts else None}
 
 
-def build_report(store: RolloutStore, run: RunInfo, out: Path) -> dict:
-    """Draw the report of ``run`` into ``out``; returns the summary document."""
+def build_report(store: RolloutStore, run: RunInfo, out: Path, runs: list[RunInfo] | None = None,
+                 on_file: Callable[[Path], None] | None = None) -> dict:
+    """Draw the report of ``run`` into ``out`` and stamp it (:mod:`evopolctl.report.stamp`);
+    returns the summary document.
+
+    Parameters
+    ----------
+    runs
+        The store's runs, when the caller has them (the stamp names those the report draws).
+    on_file
+        Called with the path of each figure (and video) once it is written: progress.
+    """
+    # the stamp of the store as it is before drawing: a rollout stored meanwhile redraws next time
+    stamp = stamp_of(run, store.list_runs() if runs is None else runs)
     out.mkdir(parents=True, exist_ok=True)
+    with figures.watching(on_file or (lambda path: None)):
+        summary = _draw(store, run, out)
+    write_stamp(out, stamp)
+    return summary
+
+
+def _draw(store: RolloutStore, run: RunInfo, out: Path) -> dict:
     experiment = experiment_of(run)
     if run.task == "walking":
         return _walking(store, run, experiment, out)
@@ -66,13 +88,12 @@ def build_report(store: RolloutStore, run: RunInfo, out: Path) -> dict:
         summary["comparison"] = {v: {k: e[k] for k in e if k not in ("mean", "std")} for v, e in doc["variants"].items()}
         # A sweep's rollouts are not a learning curve: only learners are drawn.
         curves = {v: (np.asarray(e["mean"]), np.asarray(e["std"])) for v, e in doc["variants"].items() if v != "sweep"}
+        knots = figures.knot_texts(runs)
         figures.convergence_figure(out / "convergence.png", curves,
-                                   f"{fig_convergence}: mean +- std over {len(runs['evolving'])} seeds")
+                                   f"{fig_convergence}: mean +- std over {len(runs['evolving'])} seeds", knots)
         entries.append(("convergence.png", f"{fig_convergence}: convergence, fixed vs evolving, mean +- std over seeds"))
         # Panels a) fixed and b) evolving for the same seed as this run (the paper's layout).
         same_seed = {v: next((r for r in runs[v] if r.seed == run.seed), None) for v in DEFAULT_VARIANTS}
-        sp = experiment.schedule
-        knots = {"fixed": f"{sp.knots_to} knots", "evolving": f"{sp.knots_from} -> {sp.knots_to} knots ({sp.kind.value})"}
         panels = [(f"{'ab'[i]}) {v}: {knots[v]}, seed {run.seed}", store.rollouts(r.run_id, told=True))
                   for i, (v, r) in enumerate(same_seed.items()) if r is not None]
         figures.rollouts_figure(out / "rollouts.png", panels, obstacle_task)
@@ -85,12 +106,31 @@ def build_report(store: RolloutStore, run: RunInfo, out: Path) -> dict:
 
 
 def _finish(out: Path, run: RunInfo, summary: dict, entries: list[tuple[str, str]], sections: str = "") -> dict:
-    """Write summary.json and index.html (headline first, then ``sections``, HTML); returns the summary."""
+    """Write summary.json and index.html (headline first, then ``sections``, HTML; the links and
+    the experiment's settings before the figures); returns the summary."""
     (out / "summary.json").write_text(dumps(summary, indent=2) + "\n")
     entries.append(("summary.json", "Summary (JSON)"))
     write_index(out / "index.html", f"evopolctl report: run {run.run_id} ({run.name})", entries,
-                headline_rows(summary), sections)
+                headline_rows(summary), sections, settings_section(run))
     return summary
+
+
+def settings_section(run: RunInfo) -> str:
+    """The run's experiment, every setting as ``path = value`` (with a study point's values
+    applied), folded: what the figures were drawn from."""
+    rows = [[path, value if isinstance(value, str) else dumps(value)]
+            for path, value in _flat(experiment_of(run).model_dump(mode="json"))]
+    return (f"<details><summary>Experiment settings ({len(rows)}, config hash {html.escape(run.config_hash[:12])})"
+            f"</summary>{html_table(['setting', 'value'], rows)}</details>")
+
+
+def _flat(doc: dict, prefix: str = "") -> list[tuple[str, object]]:
+    """A nested mapping's leaves as (dotted path, value); lists are values."""
+    out: list[tuple[str, object]] = []
+    for key, value in doc.items():
+        path = f"{prefix}{key}"
+        out += _flat(value, f"{path}.") if isinstance(value, dict) and value else [(path, value)]
+    return out
 
 
 def _pct(x: float) -> str:
@@ -178,9 +218,14 @@ def _walking(store: RolloutStore, run: RunInfo, experiment, out: Path) -> dict:
 def html_table(header: list[str] | None, rows: list[list[str]]) -> str:
     """An HTML table of text cells (escaped here); a cell given as ``Markup`` is kept as is."""
     head = "" if header is None else "<tr>" + "".join(f"<th>{html.escape(h)}</th>" for h in header) + "</tr>"
-    body = "".join("<tr>" + "".join(f"<td>{c if isinstance(c, Markup) else html.escape(str(c))}</td>" for c in row)
+    body = "".join("<tr>" + "".join(f"<td>{c if isinstance(c, Markup) else text_html(str(c))}</td>" for c in row)
                    + "</tr>" for row in rows)
     return f"<table>{head}{body}</table>"
+
+
+def text_html(text: str) -> str:
+    """Text as HTML: escaped, a `command` in backticks as code (not literal backticks)."""
+    return re.sub(r"`([^`]+)`", r"<code>\1</code>", html.escape(text))
 
 
 class Markup(str):
@@ -203,8 +248,9 @@ def page(path: Path, title: str, body: str) -> None:
 
 
 def write_index(path: Path, title: str, entries: list[tuple[str, str]],
-                headline: list[tuple[str, str]] = (), sections: str = "") -> None:
-    """A run's page: the headline table, ``sections`` (HTML), links to every file, then every figure."""
+                headline: list[tuple[str, str]] = (), sections: str = "", settings: str = "") -> None:
+    """A run's page: the headline table, ``sections`` (HTML), links to every file, ``settings``
+    (HTML: the experiment's), then every figure."""
     parts = []
     if headline:
         parts.append(html_table(None, [[what, value] for what, value in headline]))
@@ -212,9 +258,12 @@ def write_index(path: Path, title: str, entries: list[tuple[str, str]],
         parts.append(sections)
     parts.append("<ul>" + "".join(f"<li>{link(name, caption)} ({html.escape(name)})</li>" for name, caption in entries)
                  + "</ul>")
+    if settings:
+        parts.append(settings)
     for name, caption in entries:
         if name.endswith((".png", ".gif")):
             cap = html.escape(caption)
-            parts.append(f'<figure id="{html.escape(name)}"><img src="{html.escape(name)}" alt="{cap}" '
-                         f'style="max-width:100%"><figcaption>{cap}</figcaption></figure>')
+            # a click shows the figure at full size, where the page had to shrink it
+            parts.append(f'<figure id="{html.escape(name)}"><a href="{html.escape(name)}"><img src="{html.escape(name)}" '
+                         f'alt="{cap}" style="max-width:100%"></a><figcaption>{cap}</figcaption></figure>')
     page(path, title, "\n".join(parts))

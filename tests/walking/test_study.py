@@ -3,6 +3,7 @@ sweep): its summary against numbers recomputed here from the stored rollouts, th
 command, the report's study figures, continuing the study, and resuming one of its runs."""
 
 import json
+import re
 import shutil
 import signal
 import subprocess
@@ -21,7 +22,7 @@ from evopolctl.store.domain import RolloutStatus
 from evopolctl.store.store import RolloutStore
 from evopolctl.study import summarize_study
 
-from tests.walking.conftest import short_toml
+from tests.walking.conftest import WALKING_SHORT, short_toml
 
 pytestmark = pytest.mark.slow
 
@@ -198,6 +199,36 @@ def test_study_prints_a_row_per_point_and_json_that_parses(study_db):
                         "n_runs": 6, "n_finished": 6}]
 
 
+def test_the_study_table_fits_100_columns_with_whole_setting_names_and_the_energies_in_j_per_cycle(study_db):
+    from tests.cli.conftest import cli as tty_cli
+
+    doc = json.loads(cli("study", STUDY, "--json", "--db", str(study_db)).stdout)
+    proc = tty_cli("study", STUDY, "--db", str(study_db), env={"TTY_COMPATIBLE": "1", "COLUMNS": "100"})
+    shown = re.sub(r"\x1b\[[0-9;]*m", "", proc.stdout)
+    lines = shown.splitlines()
+    assert "\u2501" in shown and "\u2026" not in shown and "..." not in shown  # boxed; nothing cut
+    assert max(len(line) for line in lines) <= 100
+    header = [h.strip() for h in next(line for line in lines if "\u2503" in line).strip("\u2503").split("\u2503")]
+    assert header[:6] == ["spring_stiffness", "variant", "seeds", "initial J", "constant J", "learned J"]
+    rows = [[c.strip() for c in line.strip("\u2502").split("\u2502")] for line in lines if line.startswith("\u2502")]
+    assert len(rows) == 2  # one line per point and variant: no cell wrapped
+    for row, point in zip(rows, doc["points"]):
+        v = point["variants"]["evolving"]
+        assert row[0] == str(point["overrides"]["task.sim.spring_stiffness"])
+        assert float(row[3]) == pytest.approx(v["baseline_energy"]["mean"], abs=0.005)
+        assert float(row[4]) == pytest.approx(point["best_constant"]["reward"]["energy"], abs=0.005)
+        mean, std = (float(x) for x in row[5].split("+-"))
+        assert (mean, std) == pytest.approx((v["best_energy"]["mean"], v["best_energy"]["std"]), abs=0.005)
+    assert "J: energy per walk cycle" in proc.stderr and "--json has every number" in proc.stderr
+    # a wide terminal shows the columns that gave way; --json keeps every field
+    wide = re.sub(r"\x1b\[[0-9;]*m", "", tty_cli("study", STUDY, "--db", str(study_db),
+                                                  env={"TTY_COMPATIBLE": "1", "COLUMNS": "220"}).stdout)
+    assert {"vs initial %", "deflection deg", "CoM z Hz", "modes Hz"} <= {
+        h.strip() for h in next(line for line in wide.splitlines() if "\u2503" in line).split("\u2503")}
+    assert set(doc["points"][0]["variants"]["evolving"]) >= {"saving_vs_initial_by_metric", "spring_energy_per_cycle",
+                                                             "com_offset_mm", "com_dominant_hz", "per_seed"}
+
+
 def test_an_unknown_study_exits_2_naming_it_and_the_studies_there_are(study_db):
     proc = cli("study", "nope", "--db", str(study_db), check=2)
     assert "no study 'nope'" in proc.stderr and f"studies: {STUDY}" in proc.stderr
@@ -212,6 +243,27 @@ def test_the_report_of_a_study_run_draws_the_study(study_db, tmp_path):
         assert json.loads((out / "study.json").read_text()) == json.loads(json.dumps(summarize_study(store, STUDY)))
     page = (out / "index.html").read_text()
     assert f"Study {STUDY}: this run is one of its points" in page and 'src="study_spectra.png"' in page
+
+
+def test_the_study_figures_name_the_swept_setting_with_its_unit(study_db, tmp_path, monkeypatch):
+    from evopolctl.cli import main
+    from evopolctl.report import study as study_figures
+
+    drawn = {}
+    real = study_figures.save_figure
+
+    def save(fig, path):  # the real one, watched: its matplotlib figure is what is checked
+        drawn[path.name] = fig
+        return real(fig, path)
+
+    monkeypatch.setattr(study_figures, "save_figure", save)
+    main(["report", "1", "--db", str(study_db), "--out", str(tmp_path / "r")])  # returns: exit 0
+    for name in ("study_savings.png", "study_deflection.png", "study_spring_energy.png"):
+        labelled = [ax.get_xlabel() for ax in drawn[name].axes if ax.get_xlabel()]
+        assert labelled and set(labelled) == {"spring_stiffness, Nm/rad"}, name
+    legend = [t.get_text() for t in drawn["study_deflection.png"].axes[0].get_legend().get_texts()]
+    limit = [text for text in legend if text.startswith("limit")]
+    assert limit == [f"limit {load_experiment(WALKING_SHORT).task.deflection_limit_deg:g} deg (deflection_limit_deg)"]
 
 
 def test_continuing_a_finished_study_adds_nothing(study_db, experiment_file, tmp_path):
