@@ -8,6 +8,7 @@ import pytest
 
 import evopolctl
 from evopolctl.errors import BadInput, ResumeRefused
+from evopolctl.report.stamp import STAMP
 from evopolctl.store.store import RolloutStore
 from evopolctl.tasks.user import ERROR_KEY, TaskFailing
 
@@ -175,7 +176,7 @@ def test_a_compare_of_a_registered_task_reports_its_generic_figures(site, tmp_pa
     db = str(tmp_path / "s.db")
     cli("compare", str(experiment(tmp_path, entry="toy")), "--seeds", "2", "--db", db, "--workers", "2")
     cli("report", "1", "--db", db, "--out", str(tmp_path / "rep"))
-    made = sorted(p.name for p in (tmp_path / "rep").iterdir())
+    made = sorted(p.name for p in (tmp_path / "rep").iterdir() if p.name != STAMP)  # the stamp is report --all's
     assert made == ["convergence.png", "index.html", "policies.png", "rewards.png", "summary.json", "traces.png"]
     summary = json.loads((tmp_path / "rep" / "summary.json").read_text())
     assert summary["task_source"]["entry"] == "toy" and set(summary["comparison"]) == {"fixed", "evolving"}
