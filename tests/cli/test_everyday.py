@@ -23,6 +23,7 @@ def learn_json(run_cli, file, db, *extra):
 
 # -- item 6: the experiment's name is the default run name ------------------------------------
 
+@pytest.mark.slow
 def test_the_experiment_files_name_is_the_default_run_name_with_the_run_id_as_counter(tmp_path, db):
     reach = tmp_path / "reach.toml"
     reach.write_text((EXAMPLES / "reach-task" / "reach.toml").read_text()
@@ -129,6 +130,7 @@ def terminal_rows(text: str) -> list[list[str]]:
     return rows
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("width", [80, 100])
 def test_runs_list_on_a_narrow_terminal_shows_variant_and_headline_and_never_cuts_a_name(small_function, db, width):
     cli("compare", str(small_function), "--seeds", "1", "--db", db)
@@ -149,6 +151,7 @@ def test_runs_list_on_a_narrow_terminal_shows_variant_and_headline_and_never_cut
     assert {"group", "point", "reward", "task", "rollouts", "created"} <= set(header)
 
 
+@pytest.mark.slow
 def test_default_groups_are_the_files_name_and_the_minute_and_never_join_an_existing_group(small_function, db):
     first = json.loads(cli("compare", str(small_function), "--seeds", "1", "--db", db, "--json").stdout)["group"]
     second = json.loads(cli("compare", str(small_function), "--seeds", "1", "--db", db, "--json").stdout)["group"]
@@ -198,6 +201,7 @@ def test_walking_runs_list_and_show_lead_with_energy_in_j_per_cycle(walking_stor
     assert list(shown).index("headline_value") < list(shown).index("best_reward")
 
 
+@pytest.mark.slow
 def test_compare_summary_overview_json_and_the_report_lead_with_the_tasks_figure(small_function, db, tmp_path):
     done = cli("compare", str(small_function), "--seeds", "2", "--db", db)
     doc = json.loads(cli("compare", str(small_function), "--seeds", "2", "--db", db, "--json",
@@ -348,6 +352,7 @@ def stored_rollouts(db) -> int:
         return sum(r.n_rollouts for r in store.list_runs())
 
 
+@pytest.mark.slow
 def test_a_studys_progress_ends_at_its_total_with_swept_budgets_and_a_sweep_off_the_initial_constant(small_function, db):
     done = cli("compare", str(small_function), "--seeds", "1", "--variants", "evolving,sweep", "--sweep-points", "4",
                "--sweep-param", "learner.n_iter=3,6", "--db", db, env={"EVOPOL_PROGRESS_EVERY": "0"})
@@ -356,6 +361,7 @@ def test_a_studys_progress_ends_at_its_total_with_swept_budgets_and_a_sweep_off_
     assert {total for _, total in seen} == {stored_rollouts(db)}
 
 
+@pytest.mark.slow
 def test_a_continued_comparison_and_a_resumed_sweep_count_only_the_rollouts_they_run(small_function, db):
     from evopolctl.config import load_experiment
     from evopolctl.loop import start_run
@@ -389,6 +395,7 @@ def bash_completion(words: str, env: dict | None = None) -> list[str]:
     return proc.stdout.split()
 
 
+@pytest.mark.slow
 def test_tab_completes_run_ids_and_names_groups_and_studies_from_the_store(small_function, db):
     cli("compare", str(small_function), "--seeds", "1", "--group", "grp", "--db", db)
     cli("compare", str(small_function), "--seeds", "1", "--group", "stud", "--db", db, "--sweep-param", "learner.variance=0.01,0.02")
@@ -413,6 +420,7 @@ def bar_frames(stderr: str) -> list[tuple[int, int, int]]:
     return found
 
 
+@pytest.mark.slow
 def test_the_bar_on_a_terminal_counts_to_what_runs_and_its_time_left_is_at_the_measured_rate(small_function, db):
     import time
 

@@ -46,6 +46,7 @@ def test_report_all_after_report_run_keeps_that_report_and_a_second_report_all_r
     assert mtimes(tmp_path / "reports" / "1") == drawn and mtimes(tmp_path / "reports" / "2") == second
 
 
+@pytest.mark.slow
 def test_a_changed_run_is_redrawn_and_force_redraws_every_report(run_cli, two_runs, tmp_path):
     out = tmp_path / "all"
     assert run_cli("report", "--all", "--out", str(out), "--db", two_runs)[0] == 0
@@ -59,6 +60,7 @@ def test_a_changed_run_is_redrawn_and_force_redraws_every_report(run_cli, two_ru
     assert code == 2 and "--force goes with --all" in err
 
 
+@pytest.mark.slow
 def test_report_all_on_a_terminal_shows_a_bar_naming_each_figure(two_runs, tmp_path):
     proc = cli("report", "--all", "--out", str(tmp_path / "all"), "--db", two_runs,
                env={"TTY_COMPATIBLE": "1", "COLUMNS": "160", "TERM": os.environ.get("TERM", "xterm")})
