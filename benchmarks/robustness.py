@@ -19,7 +19,7 @@ from bench_learning import merge_results
 from study_points import label, learned_points, study_parser
 
 from evopolctl.compare import parse_sweep_param
-from evopolctl.loop import experiment_of, with_overrides
+from evopolctl.runs import experiment_of, with_overrides
 from evopolctl.policy import SplinePolicy
 from evopolctl.store import RolloutStore
 from evopolctl.tasks import make_task
