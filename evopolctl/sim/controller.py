@@ -211,7 +211,7 @@ class Stabilizer:
         self._friction_band = np.maximum(FRICTION_SPEED, self._coulomb / (FRICTION_DAMPING_SHARE * max(params.kd, 1e-9)))
         self._rate_alpha = 1.0 - math.exp(-2.0 * math.pi * RATE_FILTER_HZ * self._period)
         self._rate: list[float] | None = None
-        self._shares = refs.shares.tolist()  # rows of Python floats (see update)
+        self._shares = refs.shares.tolist()  # rows of Python floats (see period)
         self._plan_rel, self._plan_rate = refs.com_rel[:, :2].tolist(), refs.com_rel_rate[:, :2].tolist()
         self._omega = refs.omega.tolist()
         hz = params.spring_compensation_hz if params.spring_compensation == "measured" else None
@@ -309,8 +309,7 @@ class ClosedLoop:
     every step the corrections are added to the inputs the rollout set.
 
     The parts run in C (``evopolctl/sim/_closed_loop.c``, the same code line for line, without
-    Python or its lock) where the extension was built, and in Python otherwise or with
-    ``compiled=False``.
+    Python or its lock) where the extension was built (:func:`_native`), and in Python otherwise.
 
     Parameters
     ----------
@@ -322,27 +321,19 @@ class ClosedLoop:
         Simulation steps per controller period.
     stabilizer : Stabilizer or None
     friction : LoadFriction or None
-    compiled : bool or None
-        None: C where the extension is there.
     """
 
     def __init__(self, cm: ComanModel, data: mujoco.MjData, tick: int, stabilizer: Stabilizer | None,
-                 friction: LoadFriction | None, compiled: bool | None = None):
+                 friction: LoadFriction | None):
         self.model, self.tick = cm.model, tick
         self.parts: list[Part] = [p for p in (stabilizer, friction) if p is not None]
         self._correction = np.zeros(cm.model.nu)
         self._ctrl = data.ctrl
         self._step = 0
-        native = _native() if compiled is not False else None
-        if compiled and native is None:
-            raise RuntimeError("the compiled closed loop is not built (pip install -e . builds it)")
+        native = _native()
         self._context = None if native is None else _context(native, cm, data, tick, stabilizer, friction,
                                                              self._correction)
         self._callback = self._python if self._context is None else native.control
-
-    @property
-    def compiled(self) -> bool:
-        return self._context is not None
 
     @property
     def step(self) -> int:
