@@ -2,7 +2,6 @@
 objects (axes labels, legends, limits, patches), drawn through `evopolctl report`."""
 
 import json
-import re
 from pathlib import Path
 
 import numpy as np
