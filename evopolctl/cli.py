@@ -37,6 +37,8 @@ COMMANDS: dict[str, tuple[str, str]] = {
                        "frequencies against the robot's modes (docs/study.md)."),
     "export": ("inspect", "Write a run's rollouts (one row each; knots and nested metrics as JSON, booleans "
                           "true/false) to CSV or Parquet."),
+    "serve": ("serve", "Serve a live, read-only dashboard of the store in a browser: runs, rollouts as they are "
+                       "learned, compare, studies (docs/dashboard.md)."),
     "schema": ("admin", "Write the JSON Schema of experiment files (schemas/experiment.schema.json)."),
     "runs": ("inspect", "List, inspect, rename, tag, note and delete runs."),
     "rollouts": ("inspect", "List and inspect the rollouts of a run, and write out their traces."),

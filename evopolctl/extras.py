@@ -14,7 +14,7 @@ from collections.abc import Iterable
 from evopolctl.errors import BadInput
 
 #: Extra of ``pip install 'evopolctl[EXTRA]'`` -> the module it installs.
-EXTRAS = {"cma": "cma", "ray": "ray", "parquet": "pyarrow", "postgres": "psycopg"}
+EXTRAS = {"cma": "cma", "ray": "ray", "parquet": "pyarrow", "postgres": "psycopg", "serve": "starlette"}
 
 
 class MissingExtra(BadInput):
@@ -41,7 +41,7 @@ def import_extra(extra: str, needed_by: str, module: str | None = None):
     try:
         return importlib.import_module(module or EXTRAS[extra])
     except ImportError:
-        raise MissingExtra(f"{needed_by} needs the `{EXTRAS[extra]}` package: pip install 'evopolctl[{extra}]'") from None
+        raise MissingExtra(f"{needed_by} needs the `{module or EXTRAS[extra]}` package: pip install 'evopolctl[{extra}]'") from None
 
 
 def check_before_runs(*, variants: Iterable[str] = (), backend: str = "local", robot: str | None = None) -> None:

@@ -119,17 +119,17 @@ def settings_section(run: RunInfo) -> str:
     """The run's experiment, every setting as ``path = value`` (with a study point's values
     applied), folded: what the figures were drawn from."""
     rows = [[path, value if isinstance(value, str) else dumps(value)]
-            for path, value in _flat(experiment_of(run).model_dump(mode="json"))]
+            for path, value in flat_settings(experiment_of(run).model_dump(mode="json"))]
     return (f"<details><summary>Experiment settings ({len(rows)}, config hash {html.escape(run.config_hash[:12])})"
             f"</summary>{html_table(['setting', 'value'], rows)}</details>")
 
 
-def _flat(doc: dict, prefix: str = "") -> list[tuple[str, object]]:
+def flat_settings(doc: dict, prefix: str = "") -> list[tuple[str, object]]:
     """A nested mapping's leaves as (dotted path, value); lists are values."""
     out: list[tuple[str, object]] = []
     for key, value in doc.items():
         path = f"{prefix}{key}"
-        out += _flat(value, f"{path}.") if isinstance(value, dict) and value else [(path, value)]
+        out += flat_settings(value, f"{path}.") if isinstance(value, dict) and value else [(path, value)]
     return out
 
 

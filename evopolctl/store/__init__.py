@@ -13,7 +13,7 @@ _WHERE = {
     "DEFAULT_DB": "database", "head_revision": "database", "resolve_url": "database",
     "schema_revision": "database", "upgrade": "database",
     "Reparametrization": "domain", "Rollout": "domain", "RolloutRecord": "domain", "RolloutStatus": "domain",
-    "RunInfo": "domain", "RunStatus": "domain",
+    "RunInfo": "domain", "RunRow": "domain", "RunStatus": "domain",
     "DuplicateRunName": "errors", "RolloutIndexConflict": "errors", "RolloutNotFound": "errors",
     "TraceCorrupted": "errors",
     "RolloutStore": "store",

@@ -78,6 +78,26 @@ class RunInfo:
 
 
 @dataclass(frozen=True)
+class RunRow:
+    """A run's listing columns, read without its config document or tags
+    (:meth:`~evopolctl.store.store.RolloutStore.run_rows`): what sorting and paging a store
+    of 10 000 runs needs. ``status`` is read as :class:`RunInfo`'s is; ``live`` says its
+    lease is held by a live process."""
+
+    run_id: int
+    name: str
+    task: str
+    status: RunStatus
+    group: str | None
+    n_rollouts: int
+    best_reward: float | None
+    best_rollout: int | None
+    created_at: datetime
+    updated_at: datetime
+    live: bool
+
+
+@dataclass(frozen=True)
 class RolloutRecord:
     """One rollout as the learning loop hands it to ``record()``.
 

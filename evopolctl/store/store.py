@@ -52,6 +52,7 @@ from evopolctl.store.domain import (
     RolloutRecord,
     RolloutStatus,
     RunInfo,
+    RunRow,
     RunStatus,
 )
 from evopolctl.store.errors import (DuplicateRunName, LeaseLost, RolloutIndexConflict, RolloutNotFound, RunDeleted,
@@ -321,21 +322,9 @@ class RolloutStore:
         config_hash
             Learned from the experiment of this :meth:`~evopolctl.config.Experiment.config_hash`.
         """
-        query = select(RunModel).order_by(RunModel.id)
+        query = _filtered(select(RunModel).order_by(RunModel.id), task=task, group=group, tags=tags, since=since,
+                          group_prefix=group_prefix, config_hash=config_hash)
         wanted = {_enum(RunStatus, v, "run status") for v in status}
-        if task is not None:
-            query = query.where(RunModel.task == task)
-        if group is not None:
-            query = query.where(RunModel.group_name == group)
-        if group_prefix is not None:  # LIKE is case-blind in SQLite: the exact test follows
-            query = query.where(RunModel.group_name.startswith(group_prefix, autoescape=True))
-        if config_hash is not None:
-            query = query.where(RunModel.config_hash == config_hash)
-        for key, value in (tags or {}).items():
-            query = query.where(RunModel.id.in_(
-                select(RunTagModel.run_id).where(RunTagModel.key == key, RunTagModel.value == value)))
-        if since is not None:
-            query = query.where(RunModel.created_at >= _utc(since))
         with self._session() as s:
             rows = [row for row in s.scalars(query) if (name is None or fnmatch.fnmatchcase(row.name, name))
                     and (group_prefix is None or row.group_name.startswith(group_prefix))]
@@ -343,6 +332,30 @@ class RolloutStore:
             runs = [_run_info(row, tags_of.get(row.id, {})) for row in rows]
         # the status a reader sees depends on the lease, so it is filtered after reading
         return [run for run in runs if not wanted or run.status in wanted]
+
+    def run_rows(self, *, status: Sequence[RunStatus | str] = (), task: str | None = None,
+                 group: str | None = None, tags: Mapping[str, str] | None = None) -> list[RunRow]:
+        """The listing columns of the runs that pass every filter given, oldest first: as
+        :meth:`list_runs` without decoding config documents or reading tags, so that a page
+        of a large store can be sorted and cut before its runs are read (:meth:`runs_by_id`)."""
+        wanted = {_enum(RunStatus, v, "run status") for v in status}
+        query = _filtered(select(*(getattr(RunModel, c) for c in _ROW_COLUMNS)).order_by(RunModel.id),
+                          task=task, group=group, tags=tags)
+        now = _now()
+        with self._session() as s:
+            rows = [_run_row_of(row, now) for row in s.execute(query)]
+        return [row for row in rows if not wanted or row.status in wanted]
+
+    def runs_by_id(self, run_ids: Sequence[int]) -> list[RunInfo]:
+        """The runs of these ids, in the order given; an id of no run is left out."""
+        ids = [operator.index(i) for i in run_ids]
+        found: dict[int, RunInfo] = {}
+        with self._session() as s:
+            for start in range(0, len(ids), 250):  # a database limits the parameters of one statement
+                rows = list(s.scalars(select(RunModel).where(RunModel.id.in_(ids[start:start + 250]))))
+                tags_of = self._tags(s, [row.id for row in rows])
+                found.update((row.id, _run_info(row, tags_of.get(row.id, {}))) for row in rows)
+        return [found[i] for i in ids if i in found]
 
     def groups(self) -> list[str]:
         """The comparison groups of the store, in the order of their first runs (one column is read)."""
@@ -1033,10 +1046,48 @@ def _tag_value(key: str, value: Any) -> str:
     return printable(f"tag {key!r}", value, 500)
 
 
-def _run_info(row: RunModel, tags: Mapping[str, str]) -> RunInfo:
-    status, live = RunStatus(row.status), _lease_live(row, _now())
+def _filtered(query: Select, *, task: str | None = None, group: str | None = None,
+              tags: Mapping[str, str] | None = None, since: datetime | None = None,
+              group_prefix: str | None = None, config_hash: str | None = None) -> Select:
+    """``query`` over runs narrowed by :meth:`RolloutStore.list_runs`'s filters done in SQL."""
+    if task is not None:
+        query = query.where(RunModel.task == task)
+    if group is not None:
+        query = query.where(RunModel.group_name == group)
+    if group_prefix is not None:  # LIKE is case-blind in SQLite: list_runs tests it exactly
+        query = query.where(RunModel.group_name.startswith(group_prefix, autoescape=True))
+    if config_hash is not None:
+        query = query.where(RunModel.config_hash == config_hash)
+    for key, value in (tags or {}).items():
+        query = query.where(RunModel.id.in_(
+            select(RunTagModel.run_id).where(RunTagModel.key == key, RunTagModel.value == value)))
+    if since is not None:
+        query = query.where(RunModel.created_at >= _utc(since))
+    return query
+
+
+#: The columns of a :class:`RunRow` (and the lease's, to read its status).
+_ROW_COLUMNS = ("id", "name", "task", "status", "group_name", "n_rollouts", "best_reward", "best_rollout",
+                "created_at", "updated_at", "lease_token", "lease_host", "lease_pid", "heartbeat_at")
+
+
+def _status_read(row: Any, now: datetime) -> tuple[RunStatus, bool]:
+    """(the status a reader should believe, whether the lease is live) of a run's row."""
+    status, live = RunStatus(row.status), _lease_live(row, now)
     if status is RunStatus.RUNNING and not live:
         status = RunStatus.INTERRUPTED  # its process died without saying so
+    return status, live
+
+
+def _run_row_of(row: Any, now: datetime) -> RunRow:
+    status, live = _status_read(row, now)
+    return RunRow(run_id=row.id, name=row.name, task=row.task, status=status, group=row.group_name,
+                  n_rollouts=row.n_rollouts, best_reward=row.best_reward, best_rollout=row.best_rollout,
+                  created_at=_utc(row.created_at), updated_at=_utc(row.updated_at), live=live)
+
+
+def _run_info(row: RunModel, tags: Mapping[str, str]) -> RunInfo:
+    status, live = _status_read(row, _now())
     return RunInfo(
         run_id=row.id, name=row.name, task=row.task, status=status,
         holder=(row.lease_host, row.lease_pid) if live else None,

@@ -53,9 +53,9 @@ def test_a_command_loads_its_module_when_it_runs():
 
 def test_the_command_table_says_what_each_command_says_and_lists_every_command():
     registered = typer.Typer()
-    from evopolctl.commands import admin, gait, inspect, learning, report, robot, sim, study
+    from evopolctl.commands import admin, gait, inspect, learning, report, robot, serve, sim, study
 
-    for module in (learning, report, study, inspect, admin):
+    for module in (learning, report, study, inspect, admin, serve):
         module.register(registered)
     for name, module in (("gait", gait), ("sim", sim), ("robot", robot)):
         registered.add_typer(module.app, name=name)
