@@ -97,11 +97,16 @@ def run_summary(store: RolloutStore, run: RunInfo) -> dict:
 
 def settings_of(run: RunInfo) -> dict[str, Any]:
     """Every setting of the run's experiment as dotted path -> value (a study point's applied),
-    as its report lists them."""
+    as its report lists them; as stored where today's code cannot read it."""
+    from evopolctl.errors import StoredRunUnreadable
     from evopolctl.report.summary import flat_settings
     from evopolctl.runs import experiment_of
 
-    return dict(flat_settings(experiment_of(run).model_dump(mode="json")))
+    try:
+        doc = experiment_of(run).model_dump(mode="json")
+    except StoredRunUnreadable:
+        doc = run.config.get("experiment", {})
+    return dict(flat_settings(doc))
 
 
 def rollout_points(store: RolloutStore, run: RunInfo, after: int = -1) -> dict:
@@ -124,8 +129,9 @@ def policy_curves(run: RunInfo, rollout: Rollout) -> dict:
     other task each spline on normalised time; the knots themselves as markers."""
     from evopolctl.runs import experiment_of
 
-    s = np.linspace(0.0, 1.0, POLICY_POINTS)
     knots = np.atleast_2d(rollout.knots)
+    # drawn through its knots too, so that each knot lies on its curve
+    s = np.union1d(np.linspace(0.0, 1.0, POLICY_POINTS), knot_positions(knots.shape[1]))
     if run.task == "walking":
         gait = experiment_of(run).task.gait
         z = gait.height_from_value(SplinePolicy(knots[0], True)(s))
@@ -144,7 +150,7 @@ def policy_curves(run: RunInfo, rollout: Rollout) -> dict:
 
 
 def trace_plots(run: RunInfo, traces: dict[str, np.ndarray]) -> list[dict]:
-    """One plot per numeric trace of a rollout (against ``t`` where the lengths agree), each
+    """One plot per numeric time series of a rollout (against its trace ``t``, if any), each
     column a line, thinned to :data:`MAX_SAMPLES`; for walking first the ZMP against the soles
     of its footholds and the CoM height against its plan."""
     t = traces.get("t")
@@ -153,7 +159,9 @@ def trace_plots(run: RunInfo, traces: dict[str, np.ndarray]) -> list[dict]:
         a = np.asarray(a)
         if name == "t" or a.dtype.kind not in "biuf" or a.ndim not in (1, 2, 3) or len(a) < 2:
             continue
-        x = t if t is not None and t.ndim == 1 and len(t) == len(a) else np.arange(len(a))
+        if t is not None and len(a) != len(t):  # not a time series (a walking rollout's foot size)
+            continue
+        x = np.arange(len(a)) if t is None else t
         columns = a.reshape(len(a), -1).astype(float)
         keep = _thinned(len(a))
         plots.append({"title": name, "x_label": "t, s" if x is t else "sample", "lines": [

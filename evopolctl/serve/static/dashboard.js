@@ -72,7 +72,7 @@ function runPage(runId, figureLabel, ms) {
     holder.replaceChildren();
     plots.forEach((p, i) => {
       const div = document.createElement("div");
-      div.className = "plot wide trace";
+      div.className = "plot wide rollout-trace";
       div.id = "trace-" + i;
       holder.appendChild(div);
       const extra = p.equal_axes ? {yaxis: {title: {text: p.y_label}, scaleanchor: "x"}} : {};

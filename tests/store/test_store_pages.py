@@ -1,0 +1,49 @@
+"""The store's reads for a page of a large store (evopolctl serve): run_rows (the listing
+columns without config documents) and runs_by_id (the page's runs), on SQLite and PostgreSQL."""
+
+from __future__ import annotations
+
+import dataclasses
+
+from evopolctl.store import RunStatus
+
+
+def test_run_rows_hold_what_list_runs_says_and_filter_alike(store, make_record):
+    a = store.create_run(name="walk-a", task="walking", config={"group": "g"}, config_hash="h", seed=1)
+    b = store.create_run(name="walk-b", task="walking", config={}, config_hash="h", seed=2)
+    c = store.create_run(name="fun-c", task="function", config={"group": "g"}, config_hash="h", seed=3)
+    store.record(b.run_id, make_record(0, reward=0.5), {"s": 0})
+    store.record(b.run_id, make_record(1, reward=0.9), {"s": 1})
+    store.set_status(b.run_id, RunStatus.FINISHED)
+    store.tag_run(c.run_id, {"k": "1"})
+    for filters in ({}, {"status": ["pending"]}, {"task": "walking"}, {"group": "g"}, {"tags": {"k": "1"}},
+                    {"task": "walking", "status": ["finished"]}):
+        rows, runs = store.run_rows(**filters), store.list_runs(**filters)
+        assert [r.run_id for r in rows] == [r.run_id for r in runs], filters
+    row = {r.run_id: r for r in store.run_rows()}[b.run_id]
+    info = store.get_run(b.run_id)
+    assert (row.name, row.task, row.status, row.group, row.n_rollouts, row.best_reward, row.best_rollout,
+            row.created_at, row.updated_at, row.live) == \
+        (info.name, info.task, RunStatus.FINISHED, None, 2, 0.9, 1, info.created_at, info.updated_at, False)
+    assert {r.run_id: r.group for r in store.run_rows()} == {a.run_id: "g", b.run_id: None, c.run_id: "g"}
+
+
+def test_run_rows_read_a_held_run_as_live_and_a_dead_holders_as_interrupted(store, run):
+    lease = store.acquire_lease(run.run_id)
+    [row] = store.run_rows()
+    assert (row.status, row.live) == (RunStatus.RUNNING, True)
+    assert store.run_rows(status=["running"]) == [row]
+    store.release_lease(lease, RunStatus.INTERRUPTED)
+    assert dataclasses.replace(row, status=RunStatus.INTERRUPTED, live=False, updated_at=store.get_run(run.run_id).updated_at) \
+        == store.run_rows()[0]
+
+
+def test_runs_by_id_keeps_the_order_given_and_leaves_out_unknown_ids(store):
+    ids = [store.create_run(name=None, task="function", config={"i": i}, config_hash="h", seed=i).run_id
+           for i in range(300)]  # more than one statement's worth of parameters
+    store.tag_run(ids[5], {"k": "v"})
+    wanted = [ids[5], ids[299], 10**9, ids[0], *ids[100:290]]
+    found = store.runs_by_id(wanted)
+    assert [r.run_id for r in found] == [i for i in wanted if i != 10**9]
+    assert found[0] == store.get_run(ids[5]) and found[0].tags == {"k": "v"} and found[0].config == {"i": 5}
+    assert store.runs_by_id([]) == []
