@@ -200,7 +200,7 @@ def _duration(seconds: float) -> str:
 def _runs_query(request: Request) -> queries.RunsQuery:
     params = request.query_params
     tags = {}
-    for tag in params.getlist("tag"):
+    for tag in filter(None, params.getlist("tag")):  # the form sends an empty field as tag=
         key, sep, value = tag.partition("=")
         if not sep or not key:
             raise BadInput(f"tag={tag!r}: give KEY=VALUE")

@@ -71,6 +71,8 @@ def test_the_runs_api_pages_sorts_and_filters(client):
     assert ids("where=learner.n_iter+>+25") == [2]
     assert ids("where=learner.n_iter+<+25&sort=id&order=asc") == [1, 3]
     assert client.get("/api/runs?where=learner.n_iter+<+25&per_page=1").json()["total"] == 2
+    # the page's form sends its empty fields too
+    assert ids("status=&task=&group=&tag=&where=learner.n_iter+<+25&sort=id&order=asc") == [1, 3]
 
 
 def test_the_rollouts_api_gives_a_runs_rollouts_after_an_index(client):

@@ -13,14 +13,14 @@ async function getJson(url) {
   return res.json();
 }
 
-// Polls again `ms` after each answer (never two requests at once).
+// Polls now, then again `ms` after each answer (never two requests at once).
 function every(ms, step) {
   const tick = async () => {
     let wait = ms;
     try { wait = (await step()) || ms; } catch (e) { console.warn(e.message); }
     setTimeout(tick, wait);
   };
-  setTimeout(tick, ms);
+  tick();
 }
 
 // The runs page: its table's rows are re-rendered by the server and swapped in, checks kept.
@@ -49,7 +49,7 @@ function runPage(runId, figureLabel, ms) {
   const curves = [["plot-reward", "reward", "reward"], ["plot-headline", figureLabel, "headline"],
                   ["plot-knots", "knots (resolution)", "resolution"]];
   curves.forEach(([div, title]) => {
-    Plotly.newPlot(div, [{x: [], y: [], mode: "lines+markers", marker: {size: 4}, name: title}],
+    Plotly.newPlot(div, [{x: [], y: [], mode: "lines", name: title}],  // lines: a marker per rollout redraws slowly
                    layout(title + " per rollout", "rollout", title), {responsive: true});
     document.getElementById(div).on("plotly_click", (e) => choose(e.points[0].x));
   });
@@ -92,10 +92,11 @@ function runPage(runId, figureLabel, ms) {
     const status = document.getElementById("status");
     status.textContent = doc.status;
     status.className = "status " + doc.status;
-    if (shown === null && doc.n_rollouts > 0) { await choose(Math.min(Number(input.value), doc.n_rollouts - 1)); }
+    if (shown === null && doc.n_rollouts > 0) {  // the first rollouts: draw one, while the curves go on
+      choose(Math.min(Number(input.value), doc.n_rollouts - 1)).catch((e) => console.warn(e.message));
+    }
     return doc.live || doc.status === "pending" ? ms : 5 * ms;  // a finished run changes no more
   }
-  poll().catch((e) => console.warn(e.message));
   every(ms, poll);
 }
 
