@@ -5,7 +5,6 @@ selenium; the browser tests skip where either is missing)."""
 from __future__ import annotations
 
 import contextlib
-import os
 import re
 import shutil
 import subprocess
