@@ -71,7 +71,7 @@ def test_a_poll_sees_the_rollouts_a_learn_writes_within_2_s(tmp_path):
     db = str(tmp_path / "store.db")
     cli("learn", str(experiment(tmp_path, 2, "first")), "--db", db)  # the store exists before serve opens it
     with serving(db) as (url, _):
-        learn = subprocess.Popen([sys.executable, "-m", "evopolctl.cli", "learn", str(experiment(tmp_path, 3000)),
+        learn = subprocess.Popen([sys.executable, "-m", "evopolctl.cli", "learn", str(experiment(tmp_path, 1500)),
                                   "--db", db], stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
         seen, after = [], -1
         while learn.poll() is None:
