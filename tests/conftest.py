@@ -3,6 +3,8 @@ delivered. A shell ignores SIGINT in the jobs it starts in the background, and c
 inherit that; so the test session restores Python's own handler, which children then get as
 the default."""
 
+import os
+import secrets
 import signal
 
 import pytest
@@ -29,3 +31,24 @@ def run_cli(capsys):
         return code, captured.out, captured.err
 
     return call
+
+
+@pytest.fixture
+def postgres_user_url():
+    """A fresh PostgreSQL database owned by a fresh role with a random password (needs
+    EVOPOL_TEST_POSTGRES, an admin URL); dropped afterwards."""
+    import sqlalchemy as sa
+
+    admin_url = os.environ.get("EVOPOL_TEST_POSTGRES")
+    if not admin_url:
+        pytest.skip("no PostgreSQL server (EVOPOL_TEST_POSTGRES is unset)")
+    name, password = f"evopol_pw_{secrets.token_hex(6)}", f"pw{secrets.token_hex(12)}"
+    admin = sa.create_engine(admin_url, isolation_level="AUTOCOMMIT")
+    with admin.connect() as c:
+        c.execute(sa.text(f"CREATE ROLE {name} LOGIN PASSWORD '{password}'"))
+        c.execute(sa.text(f'CREATE DATABASE "{name}" OWNER {name}'))
+    yield sa.make_url(admin_url).set(username=name, password=password, database=name), password
+    with admin.connect() as c:
+        c.execute(sa.text(f'DROP DATABASE "{name}" WITH (FORCE)'))
+        c.execute(sa.text(f"DROP ROLE {name}"))
+    admin.dispose()

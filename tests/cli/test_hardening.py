@@ -88,27 +88,6 @@ def test_every_next_command_printed_masks_the_password(tmp_path, monkeypatch):
         assert password not in hint and "--db postgresql+psycopg://evo:***@127.0.0.1:5432/evopol" in hint, hint
 
 
-@pytest.fixture
-def postgres_user_url():
-    """A fresh PostgreSQL database owned by a fresh role with a random password (needs
-    EVOPOL_TEST_POSTGRES, an admin URL); dropped afterwards."""
-    import sqlalchemy as sa
-
-    admin_url = os.environ.get("EVOPOL_TEST_POSTGRES")
-    if not admin_url:
-        pytest.skip("no PostgreSQL server (EVOPOL_TEST_POSTGRES is unset)")
-    name, password = f"evopol_pw_{secrets.token_hex(6)}", f"pw{secrets.token_hex(12)}"
-    admin = sa.create_engine(admin_url, isolation_level="AUTOCOMMIT")
-    with admin.connect() as c:
-        c.execute(sa.text(f"CREATE ROLE {name} LOGIN PASSWORD '{password}'"))
-        c.execute(sa.text(f'CREATE DATABASE "{name}" OWNER {name}'))
-    yield sa.make_url(admin_url).set(username=name, password=password, database=name), password
-    with admin.connect() as c:
-        c.execute(sa.text(f'DROP DATABASE "{name}" WITH (FORCE)'))
-        c.execute(sa.text(f"DROP ROLE {name}"))
-    admin.dispose()
-
-
 def test_a_postgresql_password_is_never_printed(run_cli, tmp_path, small_function, postgres_user_url):
     url, password = postgres_user_url
     db = url.render_as_string(hide_password=False)

@@ -5,11 +5,8 @@ password kept out of every page."""
 from __future__ import annotations
 
 import html
-import os
-import uuid
 
 import pytest
-import sqlalchemy as sa
 from starlette.testclient import TestClient
 
 from evopolctl.search import run_doc
@@ -141,31 +138,11 @@ def test_the_run_page_shows_the_report_figures_and_no_other_file(function_store,
         assert "Report figures" not in client.get("/runs/2").text
 
 
-@pytest.fixture
-def postgres_store():
-    """A PostgreSQL store owned by a role of its own with a password found nowhere else."""
-    admin_url = os.environ.get("EVOPOL_TEST_POSTGRES")
-    if not admin_url:
-        if os.environ.get("CI"):
-            pytest.fail("CI must run the PostgreSQL tests too: set EVOPOL_TEST_POSTGRES")
-        pytest.skip("no PostgreSQL server (EVOPOL_TEST_POSTGRES is unset)")
-    name, password = f"evopol_serve_{uuid.uuid4().hex[:10]}", f"pw-{uuid.uuid4().hex}"
-    admin = sa.create_engine(admin_url, isolation_level="AUTOCOMMIT")
-    with admin.connect() as c:
-        c.execute(sa.text(f"CREATE ROLE {name} LOGIN PASSWORD '{password}'"))
-        c.execute(sa.text(f'CREATE DATABASE "{name}" OWNER {name}'))
-    url = sa.make_url(admin_url).set(username=name, password=password, database=name)
-    yield url.render_as_string(hide_password=False), password
-    with admin.connect() as c:
-        c.execute(sa.text(f'DROP DATABASE "{name}" WITH (FORCE)'))
-        c.execute(sa.text(f"DROP ROLE {name}"))
-    admin.dispose()
-
-
-def test_the_postgres_password_appears_in_no_page_and_no_log(postgres_store, tmp_path):
+def test_the_postgres_password_appears_in_no_page_and_no_log(postgres_user_url, tmp_path):
     from .conftest import experiment, serving
 
-    url, password = postgres_store
+    url, password = postgres_user_url
+    url = url.render_as_string(hide_password=False)
     cli("learn", str(experiment(tmp_path, 5)), "--db", url)
     with RolloutStore(url, create=False) as store:
         run = store.get_run(1)
