@@ -25,7 +25,7 @@ from datetime import datetime, timezone
 from typing import Any
 
 import numpy as np
-from sqlalchemy import Select, bindparam, case, delete, event, func, insert, or_, select, update
+from sqlalchemy import Select, bindparam, case, delete, event, func, insert, or_, select, tuple_, update
 from sqlalchemy.exc import IntegrityError, OperationalError, SQLAlchemyError
 from sqlalchemy.orm import Session, sessionmaker
 
@@ -719,9 +719,9 @@ class RolloutStore:
         found: dict[tuple[int, int], Rollout] = {}
         with self._session() as s:
             for start in range(0, len(pairs), 250):  # a database limits the parameters of one statement
-                chunk = pairs[start:start + 250]
-                query = select(RolloutModel).where(or_(*(
-                    (RolloutModel.run_id == run_id) & (RolloutModel.idx == index) for run_id, index in chunk)))
+                # one row-value IN, a probe of the (run_id, idx) index each: building an OR of
+                # 250 comparisons cost SQLAlchemy more than the database took to answer it
+                query = select(RolloutModel).where(tuple_(RolloutModel.run_id, RolloutModel.idx).in_(pairs[start:start + 250]))
                 for rollout in self._with_trace_names(s, query):
                     found[(rollout.run_id, rollout.index)] = rollout
         return found

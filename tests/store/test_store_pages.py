@@ -47,3 +47,16 @@ def test_runs_by_id_keeps_the_order_given_and_leaves_out_unknown_ids(store):
     assert [r.run_id for r in found] == [i for i in wanted if i != 10**9]
     assert found[0] == store.get_run(ids[5]) and found[0].tags == {"k": "v"} and found[0].config == {"i": 5}
     assert store.runs_by_id([]) == []
+
+
+def test_rollouts_at_finds_each_place_asked_for_and_leaves_out_the_others(store, make_record):
+    runs = [store.create_run(name=None, task="function", config={}, config_hash="h", seed=i).run_id for i in range(140)]
+    for run_id in runs:
+        for index in range(2):
+            store.record(run_id, make_record(index, reward=0.1 * index + 1e-3 * run_id), {"s": index})
+    wanted = [(run_id, index) for run_id in runs for index in (0, 1, 5)] + [(10**9, 0)]  # more than one statement's
+    found = store.rollouts_at(wanted)
+    assert sorted(found) == sorted((run_id, index) for run_id in runs for index in (0, 1))
+    one = store.rollout(runs[7], 1)
+    assert (found[(runs[7], 1)].reward, found[(runs[7], 1)].run_id) == (one.reward, one.run_id) == (0.1 + 1e-3 * runs[7], runs[7])
+    assert store.rollouts_at([]) == {}
