@@ -16,8 +16,8 @@ round trip), median of ``--repeat``:
    the best rollout's policy and traces.
 3. The writer: ``learn`` of runs/function.toml at 1500 iterations (about 200 rollouts/s, the
    store's busiest writer) alone and while a poller fetches what an open runs page and run page
-   fetch every second, ``--rounds`` times each, interleaved; rollouts/s from the stored rollouts'
-   times (start-up excluded), the median per case.
+   fetch every second, ``--rounds`` times each, interleaved (the order swapped every round);
+   rollouts/s from the stored rollouts' times (start-up excluded), the median per case.
 
 The load average is printed with the figures (the machine is shared). Figures are printed and
 merged into benchmarks/results.json under "serve".
@@ -178,13 +178,13 @@ def writer(tmp: str, rounds: int) -> dict:
     RolloutStore(db).close()
     alone, polled = [], []
     with served(db) as url:
-        for _ in range(rounds):
-            alone.append(learn_rate(db, experiment, None))
-            polled.append(learn_rate(db, experiment, url))
+        for i in range(rounds):  # the order swapped every round: neither case always runs on the larger store
+            for case in ((alone, None), (polled, url))[::1 if i % 2 == 0 else -1]:
+                case[0].append(learn_rate(db, experiment, case[1]))
             print(f"learn: {alone[-1]:6.1f} rollouts/s alone, {polled[-1]:6.1f} while polled", flush=True)
     a, p = statistics.median(alone), statistics.median(polled)
     print(f"writer while a page polls: {p:.1f} against {a:.1f} rollouts/s alone (medians of {rounds}): "
-          f"{100 * (1 - p / a):+.1f} % slower  {'within' if p >= 0.95 * a else 'OVER'} 5 %")
+          f"slowdown {100 * (1 - p / a):+.1f} % (negative: faster)  {'within' if p >= 0.95 * a else 'OVER'} 5 %")
     return {"alone_rollouts_per_s": [round(x, 1) for x in alone], "polled_rollouts_per_s": [round(x, 1) for x in polled],
             "slowdown": round(1 - p / a, 4), "within_5_percent": p >= 0.95 * a}
 

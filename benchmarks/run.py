@@ -16,7 +16,7 @@ from pathlib import Path
 
 HERE = Path(__file__).resolve().parent
 SCRIPTS = ["bench_speed.py", "bench_store.py", "bench_groups.py", "bench_learning.py", "bench_scaling.py", "bench_robot.py",
-           "schedules.py", "bench_startup.py"]
+           "schedules.py", "bench_startup.py", "bench_serve.py"]
 QUICK = {"bench_speed.py", "bench_store.py", "bench_learning.py", "bench_robot.py"}  # those with a --quick option
 
 

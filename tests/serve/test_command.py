@@ -66,6 +66,14 @@ def test_loopback_needs_no_token_and_a_given_token_is_kept(function_store):
         assert not any("chosen" in line for line in lines)
 
 
+def test_the_token_can_come_from_the_environment_and_is_then_not_printed(function_store, monkeypatch):
+    monkeypatch.setenv("EVOPOL_SERVE_TOKEN", "from-env")
+    with serving(str(function_store), "--host", "0.0.0.0") as (url, lines):
+        local = url.replace("0.0.0.0", "127.0.0.1")
+        assert get(f"{local}api/runs")[0] == 401 and get(f"{local}api/runs", "from-env")[0] == 200
+        assert not any("from-env" in line or "shown once" in line for line in lines)
+
+
 @pytest.mark.slow
 def test_a_poll_sees_the_rollouts_a_learn_writes_within_2_s(tmp_path):
     db = str(tmp_path / "store.db")

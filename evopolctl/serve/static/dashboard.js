@@ -1,7 +1,8 @@
 // evopolctl serve: the pages' plots (plotly.js, served from the plotly package) and their polling.
 "use strict";
 
-const LAYOUT = {margin: {l: 60, r: 20, t: 40, b: 50}, height: 320, hovermode: "closest"};
+// The tool bar stands on the right, beside the plot: above it, it hid the title.
+const LAYOUT = {margin: {l: 60, r: 40, t: 40, b: 50}, height: 320, hovermode: "closest", modebar: {orientation: "v"}};
 
 function layout(title, x, y, extra) {
   return Object.assign({}, LAYOUT, {title: {text: title}, xaxis: {title: {text: x}}, yaxis: {title: {text: y}}}, extra || {});
