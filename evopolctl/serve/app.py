@@ -47,7 +47,7 @@ def create_app(store: RolloutStore, *, token: str | None = None, reports: Path =
         The folder ``evopolctl report`` draws into (``reports/RUN``): a run's figures shown.
     """
     templates = Jinja2Templates(directory=str(PACKAGE / "templates"))
-    templates.env.globals.update(store_location=store.location, poll_ms=POLL_MS, sorts=queries.ROW_SORTS)
+    templates.env.globals.update(store_location=store.location, poll_ms=POLL_MS)
     templates.env.filters.update(tojson_doc=_script_json, sort_link=_sort_link, page_link=_page_link,
                                  duration=_duration)
 
@@ -61,7 +61,7 @@ def create_app(store: RolloutStore, *, token: str | None = None, reports: Path =
         q = _runs_query(request)
         docs, total = queries.runs_page(store, q)
         context = {"runs": docs, "total": total, "q": q, "pages": max(1, -(-total // q.per_page)),
-                   "query": request.url.query}
+                   "query": _with(request.url.query)}  # the links and polls carry the filters, not the token
         if request.query_params.get("fragment") == "rows":  # what the page polls to refresh its table
             return page(request, "_rows.html", **context)
         return page(request, "runs.html", **context)
@@ -177,8 +177,8 @@ def _script_json(doc) -> Markup:
 
 
 def _with(query: str, **changes: str) -> str:
-    """``query`` (a query string) with these parameters set, and the page's own dropped."""
-    kept = [(k, v) for k, v in parse_qsl(query, keep_blank_values=True) if k not in changes and k != "fragment"]
+    """``query`` (a query string) with these parameters set, the page's own and the token dropped."""
+    kept = [(k, v) for k, v in parse_qsl(query, keep_blank_values=True) if k not in (*changes, "fragment", "token")]
     return urlencode(kept + list(changes.items()))
 
 

@@ -29,8 +29,9 @@ def test_every_request_without_the_token_is_refused(function_store):
             assert client.get(path).status_code == 401, path
             assert client.get(path, headers={"Authorization": "Bearer wrong"}).status_code == 401, path
         assert client.get("/api/runs", headers={"Authorization": "Bearer s3cret"}).status_code == 200
-        opened = client.get("/?token=s3cret")
+        opened = client.get("/?token=s3cret&sort=name")
         assert opened.status_code == 200 and client.cookies.get(TOKEN_COOKIE) == "s3cret"
+        assert "s3cret" not in opened.text and "sort=name" in opened.text  # its links keep the filters, not the token
         assert client.get("/api/runs/1/rollouts").status_code == 200  # the page's polls carry the cookie
         client.cookies.clear()
         assert client.get("/api/runs/1/rollouts?token=s3cre").status_code == 401
