@@ -1,10 +1,18 @@
-"""The one compiled part: the coman controller's per-step loop (evopolctl/sim/_closed_loop.c).
+"""The compiled parts: the coman controller's per-step loop (evopolctl/sim/_closed_loop.c) and the
+walking planner's leg IK and whole-body CoM (evopolctl/gait/_leg_com.c).
 
-Everything else is in pyproject.toml. The extension is optional: where it does not build (no C
-compiler), evopolctl installs without it and runs the same loop in Python, slower
-(evopolctl/sim/controller.py, ClosedLoop).
+Everything else is in pyproject.toml. The extensions are optional: where they do not build (no C
+compiler), evopolctl installs without them and runs the same arithmetic in Python, slower
+(evopolctl/sim/controller.py, ClosedLoop; evopolctl/gait/body.py, _com_and_trig).
 """
+
+import sys
 
 from setuptools import Extension, setup
 
-setup(ext_modules=[Extension("evopolctl.sim._closed_loop", ["evopolctl/sim/_closed_loop.c"], optional=True)])
+# No fused multiply-adds: the C must round as numpy does, to the bit (tests/gait/test_body.py).
+FLAGS = [] if sys.platform == "win32" else ["-ffp-contract=off"]
+
+setup(ext_modules=[Extension(f"evopolctl.{name}", [f"evopolctl/{name.replace('.', '/')}.c"], optional=True,
+                             extra_compile_args=FLAGS)
+                   for name in ("sim._closed_loop", "gait._leg_com")])

@@ -10,12 +10,13 @@ numbers the MuJoCo model is built from (:mod:`evopolctl.coman`).
 
 from __future__ import annotations
 
+import ctypes
 from dataclasses import dataclass, field
-from functools import lru_cache
+from functools import cache, lru_cache
 
 import numpy as np
 
-from evopolctl.coman import GEOMETRY, Inertial, Side, leg_inertials, payload_inertial, waist_inertial
+from evopolctl.coman import GEOMETRY, Inertial, LegGeometry, Side, leg_inertials, payload_inertial, waist_inertial
 from evopolctl.errors import GaitError
 from evopolctl.gait.ik import LEG_LINKS, check_joint_limits, leg_chain, leg_trig
 
@@ -119,6 +120,59 @@ def _com_of(body: MassModel, waist: np.ndarray, trig: list[tuple[np.ndarray, np.
     return waist + moment / body.total_mass
 
 
+class _Body(ctypes.Structure):
+    """What the compiled :func:`_com_and_trig` needs of the robot (the C struct ``Body``)."""
+
+    _fields_ = [(name, ctypes.c_double) for name in
+                "thigh shank thigh2 shank2 knee_den d_max d_min ankle_to_sole".split()] + [
+        ("hip_y", ctypes.c_double * 2), ("terms", ctypes.c_double * 42), ("moment", ctypes.c_double * 3),
+        ("total_mass", ctypes.c_double), ("axis", ctypes.c_int * 6)]
+
+
+@cache
+def _native():
+    """The compiled ``leg_com`` (the ``_leg_com`` extension), or None where it was not built (no
+    C compiler when evopolctl was installed): numpy computes the same numbers then."""
+    try:
+        from evopolctl.gait import _leg_com
+        f = ctypes.CDLL(_leg_com.__file__).leg_com
+    except (ImportError, OSError, AttributeError):
+        return None
+    f.argtypes, f.restype = [ctypes.c_void_p, ctypes.c_long] + [ctypes.c_void_p] * 6, ctypes.c_long
+    return f
+
+
+@lru_cache(maxsize=16)
+def _body(body: MassModel, knee_min: float, g: LegGeometry = GEOMETRY) -> _Body:
+    # each constant as leg_trig and _com_of compute it, so that the C rounds as they do
+    l1, l2 = g.thigh, g.shank
+    return _Body(thigh=l1, shank=l2, thigh2=l1**2, shank2=l2**2, knee_den=2 * l1 * l2,
+                 d_max=float(np.sqrt(l1**2 + l2**2 + 2 * l1 * l2 * np.cos(knee_min))), d_min=abs(l1 - l2),
+                 ankle_to_sole=g.ankle_to_sole, hip_y=(Side.LEFT.sign * g.hip_y, Side.RIGHT.sign * g.hip_y),
+                 terms=tuple(_leg_moment_terms(body).ravel()),
+                 moment=tuple(sum(i.mass * np.asarray(i.com) for i in body.waist)),
+                 total_mass=body.total_mass, axis=tuple(axis for _, axis in leg_chain(Side.LEFT)))
+
+
+def _com_and_trig(body: MassModel, waist: np.ndarray, feet: tuple[np.ndarray, np.ndarray], knee_min: float,
+                  t: np.ndarray | None) -> tuple[np.ndarray, list[tuple[np.ndarray, np.ndarray]]]:
+    """The whole-body CoM with each leg's IK (:func:`~evopolctl.gait.ik.leg_trig`) from ``waist``
+    to its foot, shape (n, 3), and the legs' (cos, sin), left then right, each shape (n, 6).
+
+    In C where the extension was built (the same numbers to the bit), else in numpy; a pose out
+    of reach raises from numpy's, which names it.
+    """
+    native = _native()
+    if native is not None:
+        n = waist.shape[0]
+        w, left, right = (np.ascontiguousarray(a, dtype=float) for a in (waist, *feet))
+        com, cos, sin = np.empty((n, 3)), np.empty((2, 6, n)), np.empty((2, 6, n))
+        if native(ctypes.byref(_body(body, knee_min)), n, *(a.ctypes.data for a in (w, left, right, com, cos, sin))) < 0:
+            return com, [(cos[k].T, sin[k].T) for k in range(2)]
+    trig = [leg_trig(waist, f, side, knee_min=knee_min, t=t) for side, f in zip((Side.LEFT, Side.RIGHT), feet)]
+    return _com_of(body, waist, trig), trig
+
+
 def waist_for_com(body: MassModel, com: np.ndarray, foot_left: np.ndarray, foot_right: np.ndarray, *,
                   knee_min: float, t: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
     """Waist positions whose leg IK puts the whole-body CoM on ``com``, and those joint angles.
@@ -171,8 +225,8 @@ def waist_for_com(body: MassModel, com: np.ndarray, foot_left: np.ndarray, foot_
         m, h = rows.size, 1e-5
         if jacobian:
             w, rows = np.concatenate([w] + [w + h * e for e in np.eye(3)]), np.tile(rows, 4)
-        trig = [leg_trig(w, f[rows], side, knee_min=knee_min, t=None if t is None else t[rows]) for side, f in feet]
-        now = _com_of(body, w, trig)
+        now, trig = _com_and_trig(body, w, (foot_left[rows], foot_right[rows]), knee_min,
+                                  None if t is None else t[rows])
         if not jacobian:
             return now, trig, None
         now = now.reshape(4, m, 3)
