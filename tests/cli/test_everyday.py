@@ -421,6 +421,7 @@ def bar_frames(stderr: str) -> list[tuple[int, int, int]]:
 
 
 @pytest.mark.slow
+@pytest.mark.exclusive  # its time left is checked against the wall clock
 def test_the_bar_on_a_terminal_counts_to_what_runs_and_its_time_left_is_at_the_measured_rate(small_function, db):
     import time
 

@@ -13,7 +13,7 @@ from evopolctl.store.store import RolloutStore
 
 from .conftest import RUNS, cli
 
-pytestmark = pytest.mark.slow
+pytestmark = [pytest.mark.slow, pytest.mark.exclusive]  # exclusive: wall-clock timing
 
 
 def long_function(tmp_path, n_iter: int):
@@ -23,9 +23,17 @@ def long_function(tmp_path, n_iter: int):
     return path
 
 
+def _as_from_a_terminal() -> None:
+    # evopolctl keeps an inherited "ignore" of SIGTERM and SIGHUP (nohup's promise): a suite
+    # run under nohup must still start its children as a terminal does
+    for sig in (signal.SIGTERM, signal.SIGHUP):
+        signal.signal(sig, signal.SIG_DFL)
+
+
 def start(*args: str, env: dict | None = None) -> subprocess.Popen:
     return subprocess.Popen([sys.executable, "-m", "evopolctl.cli", *args], stdout=subprocess.PIPE,
-                            stderr=subprocess.PIPE, text=True, env={**os.environ, **(env or {})})
+                            stderr=subprocess.PIPE, text=True, env={**os.environ, **(env or {})},
+                            preexec_fn=_as_from_a_terminal)
 
 
 def wait_for_rollouts(db: str, n: int, timeout: float = 60.0) -> None:

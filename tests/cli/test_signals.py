@@ -9,7 +9,7 @@ from evopolctl.store.store import RolloutStore
 from .conftest import cli
 from .test_interrupts import long_function, start, wait_for_rollouts
 
-pytestmark = pytest.mark.slow
+pytestmark = [pytest.mark.slow, pytest.mark.exclusive]  # exclusive: wall-clock timing
 
 
 @pytest.mark.parametrize("sig, code", [(signal.SIGTERM, 143), (signal.SIGHUP, 129)])

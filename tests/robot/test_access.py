@@ -20,6 +20,8 @@ from evopolctl.robot.protocol import (
 
 from tests.robot.conftest import SECRET, TIMING, recv_reply
 
+pytestmark = pytest.mark.exclusive  # wall-clock timing (heartbeats, stops within a second)
+
 
 @pytest.fixture
 def config_home(tmp_path, monkeypatch):

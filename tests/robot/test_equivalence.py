@@ -20,6 +20,8 @@ from evopolctl.tasks.walking import WalkingTask
 
 from tests.robot.conftest import FAST, SECRET, assert_same_outcome, robot_executor
 
+pytestmark = pytest.mark.exclusive  # wall-clock timing (heartbeats, stops within a second)
+
 RUNS = Path(__file__).resolve().parents[2] / "runs"
 SHORT_GAIT = dict(wait_1=0.2, initialization=0.3, wait_2=0.5, wait_end=0.3, n_cycles=1)
 

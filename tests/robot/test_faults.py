@@ -15,6 +15,8 @@ from evopolctl.execution import RolloutStatus
 
 from tests.robot.conftest import SECRET, TIMING, Heartbeats, assert_same_outcome, raw_session, recv_reply, robot_executor
 
+pytestmark = pytest.mark.exclusive  # wall-clock timing (heartbeats, stops within a second)
+
 #: fault spec, abort code, words of the reason, client timing (None: the default of the tests)
 CASES = [
     ("drop@rollout=1,at=2.0", AbortCode.CONNECTION, "connection to", None),

@@ -16,7 +16,7 @@ from tests.walking.conftest import short_toml
 
 from .conftest import robot_executor
 
-pytestmark = pytest.mark.slow
+pytestmark = [pytest.mark.slow, pytest.mark.exclusive]  # exclusive: wall-clock timing
 
 
 def fingerprint(store, run_id):

@@ -15,6 +15,8 @@ from evopolctl.execution import RolloutStatus
 
 from tests.robot.conftest import SECRET, TIMING, assert_same_outcome, robot_executor
 
+pytestmark = pytest.mark.exclusive  # wall-clock timing (heartbeats, stops within a second)
+
 
 def _closed_within(sock: socket.socket, seconds: float) -> float | None:
     """Seconds until the peer closed ``sock`` (reading and dropping what it sent), or None."""

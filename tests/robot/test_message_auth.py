@@ -15,6 +15,8 @@ from evopolctl.robot.protocol import (
 
 from tests.robot.conftest import ATTACKS, Heartbeats, raw_session, recv_reply, robot_executor
 
+pytestmark = pytest.mark.exclusive  # wall-clock timing (heartbeats, stops within a second)
+
 
 @ATTACKS
 def test_a_forged_replayed_or_reordered_message_stops_the_running_robot_and_closes_the_session(

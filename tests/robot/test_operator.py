@@ -11,6 +11,8 @@ from evopolctl.execution import RolloutStatus
 
 from tests.robot.conftest import robot_executor
 
+pytestmark = pytest.mark.exclusive  # wall-clock timing (heartbeats, stops within a second)
+
 
 def _prompt(answers: str) -> tuple[ConsolePrompt, io.StringIO]:
     shown = io.StringIO()

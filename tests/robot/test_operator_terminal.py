@@ -14,7 +14,7 @@ from tests.walking.conftest import short_toml
 
 from .conftest import SECRET
 
-pytestmark = pytest.mark.slow
+pytestmark = [pytest.mark.slow, pytest.mark.exclusive]  # exclusive: wall-clock timing
 
 PROMPT = "run it on the robot? [r]un / [s]kip / [a]bort: "
 ANSI = re.compile(r"\x1b\[[0-9;?]*[A-Za-z]")

@@ -18,6 +18,8 @@ from evopolctl.sim.executor import MujocoExecutor
 
 from tests.robot.conftest import assert_same_outcome, robot_executor
 
+pytestmark = pytest.mark.exclusive  # wall-clock timing (heartbeats, stops within a second)
+
 
 def _cli(*args: str, env: dict) -> subprocess.CompletedProcess:
     return subprocess.run([sys.executable, "-m", "evopolctl.cli", *args], capture_output=True, text=True, env=env,

@@ -14,6 +14,8 @@ from evopolctl.execution import RolloutStatus
 
 from tests.robot.conftest import robot_executor
 
+pytestmark = pytest.mark.exclusive  # wall-clock timing (heartbeats, stops within a second)
+
 SHORT = dict(wait_1=0.2, initialization=0.3, wait_2=0.5, wait_end=0.3, n_cycles=1)
 
 

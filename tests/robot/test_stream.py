@@ -10,6 +10,8 @@ from evopolctl.sim.executor import MujocoExecutor
 
 from tests.robot.conftest import assert_same_outcome, robot_executor
 
+pytestmark = pytest.mark.exclusive  # wall-clock timing (heartbeats, stops within a second)
+
 
 @pytest.mark.slow
 def test_a_whole_table1_rollout_streams_at_1khz_in_real_time_without_loss(bridge):

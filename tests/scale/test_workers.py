@@ -16,6 +16,8 @@ from evopolctl.loop import learn, start_run
 from evopolctl.store.store import RolloutStore
 from evopolctl.workers import Backend, PoolEvaluator
 
+pytestmark = pytest.mark.exclusive  # wall-clock timing (heartbeats, stops within a second)
+
 RUNS = Path(__file__).resolve().parents[2] / "runs"
 
 

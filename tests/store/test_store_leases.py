@@ -13,6 +13,8 @@ import sqlalchemy as sa
 from evopolctl.store import RunStatus
 from evopolctl.store.errors import LeaseLost, RunLeased
 
+pytestmark = pytest.mark.exclusive  # wall-clock timing (heartbeats, stops within a second)
+
 
 def test_a_second_holder_is_refused_naming_the_holders_host_and_pid(store, run):
     lease = store.acquire_lease(run.run_id)
