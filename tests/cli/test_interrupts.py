@@ -57,7 +57,7 @@ def fingerprint(db: str) -> list[tuple[int, int, float, list]]:
 
 
 def test_sigkill_at_random_moments_then_resume_gives_the_uninterrupted_run(tmp_path):
-    exp = long_function(tmp_path, 3000)
+    exp = long_function(tmp_path, 1200)  # the kills below take a few hundred rollouts at most
     reference, killed = str(tmp_path / "ref.db"), str(tmp_path / "killed.db")
     cli("learn", str(exp), "--db", reference, "--seed", "11")
     rng = random.Random(2024)
@@ -83,7 +83,7 @@ def test_sigkill_at_random_moments_then_resume_gives_the_uninterrupted_run(tmp_p
 
     cli("resume", "1", "--db", killed)
     ours, theirs = fingerprint(killed), fingerprint(reference)
-    assert [r[0] for r in ours] == list(range(3001))  # nothing lost, nothing doubled
+    assert [r[0] for r in ours] == list(range(1201))  # nothing lost, nothing doubled
     assert ours == theirs
 
 

@@ -234,9 +234,26 @@ def test_an_unknown_study_exits_2_naming_it_and_the_studies_there_are(study_db):
     assert "no study 'nope'" in proc.stderr and f"studies: {STUDY}" in proc.stderr
 
 
-def test_the_report_of_a_study_run_draws_the_study(study_db, tmp_path):
-    out = tmp_path / "report"
-    cli("report", "1", "--db", str(study_db), "--out", str(out))
+@pytest.fixture(scope="module")
+def study_report(study_db, tmp_path_factory):
+    """The report of the study's run 1, drawn once, and the matplotlib figure of each file it saved."""
+    from evopolctl.cli import main
+    from evopolctl.report import study as study_figures
+
+    out, drawn, real = tmp_path_factory.mktemp("study-report"), {}, study_figures.save_figure
+
+    def save(fig, path):  # the real one, watched: its matplotlib figure is what is checked
+        drawn[path.name] = fig
+        return real(fig, path)
+
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setattr(study_figures, "save_figure", save)
+        main(["report", "1", "--db", str(study_db), "--out", str(out)])  # returns: exit 0
+    return out, drawn
+
+
+def test_the_report_of_a_study_run_draws_the_study(study_db, study_report):
+    out, _ = study_report
     for name in ("study_savings.png", "study_deflection.png", "study_spring_energy.png", "study_spectra.png"):
         assert (out / name).stat().st_size > 10_000, name
     with RolloutStore(str(study_db), create=False) as store:
@@ -245,19 +262,8 @@ def test_the_report_of_a_study_run_draws_the_study(study_db, tmp_path):
     assert f"Study {STUDY}: this run is one of its points" in page and 'src="study_spectra.png"' in page
 
 
-def test_the_study_figures_name_the_swept_setting_with_its_unit(study_db, tmp_path, monkeypatch):
-    from evopolctl.cli import main
-    from evopolctl.report import study as study_figures
-
-    drawn = {}
-    real = study_figures.save_figure
-
-    def save(fig, path):  # the real one, watched: its matplotlib figure is what is checked
-        drawn[path.name] = fig
-        return real(fig, path)
-
-    monkeypatch.setattr(study_figures, "save_figure", save)
-    main(["report", "1", "--db", str(study_db), "--out", str(tmp_path / "r")])  # returns: exit 0
+def test_the_study_figures_name_the_swept_setting_with_its_unit(study_report):
+    _, drawn = study_report
     for name in ("study_savings.png", "study_deflection.png", "study_spring_energy.png"):
         labelled = [ax.get_xlabel() for ax in drawn[name].axes if ax.get_xlabel()]
         assert labelled and set(labelled) == {"spring_stiffness, Nm/rad"}, name
