@@ -8,14 +8,16 @@ import json
 import math
 from enum import Enum
 from pathlib import Path
-from typing import Any
-
-import numpy as np
+from typing import TYPE_CHECKING, Any
 
 from evopolctl.errors import BadInput
 from evopolctl.extras import import_extra
 from evopolctl.jsondoc import dumps
-from evopolctl.store.domain import Rollout
+
+if TYPE_CHECKING:  # numpy: not for Tab completion, which builds the commands that import this
+    import numpy as np
+
+    from evopolctl.store.domain import Rollout
 
 
 class ExportFormat(str, Enum):
@@ -138,6 +140,8 @@ def export_traces(traces: dict[str, np.ndarray], fmt: TraceFormat, path: Path, c
     in CSV.
     """
     if fmt is TraceFormat.NPZ:
+        import numpy as np
+
         np.savez(path, **traces)
         return f"{len(traces)} arrays"
     columns, other = sample_columns(traces, chosen)

@@ -11,9 +11,12 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 from evopolctl.store.domain import Rollout, RolloutStatus, RunInfo
-from evopolctl.store.store import RolloutStore
+
+if TYPE_CHECKING:  # SQLAlchemy: not for Tab completion, which builds the commands that import this
+    from evopolctl.store.store import RolloutStore
 
 
 @dataclass(frozen=True)

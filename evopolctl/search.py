@@ -18,12 +18,14 @@ import math
 import re
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from evopolctl.errors import BadInput
 from evopolctl.headline import Headline, figure_of, headlines
 from evopolctl.store.domain import RunInfo
-from evopolctl.store.store import RolloutStore
+
+if TYPE_CHECKING:  # SQLAlchemy: not for Tab completion, which builds the commands that import this
+    from evopolctl.store.store import RolloutStore
 
 
 def run_doc(run: RunInfo, head: Headline) -> dict:

@@ -9,7 +9,7 @@ import sys
 from collections.abc import Callable, Sequence
 from enum import Enum
 from pathlib import Path
-from typing import Annotated, Any
+from typing import TYPE_CHECKING, Annotated, Any
 
 import typer
 from rich.console import Console
@@ -23,6 +23,9 @@ from evopolctl.errors import BadInput
 from evopolctl.export import csv_cell
 from evopolctl.jsondoc import dumps
 
+if TYPE_CHECKING:
+    from evopolctl.store.store import RolloutStore
+
 JsonOpt = Annotated[bool, typer.Option("--json", help="Print one JSON document on stdout.")]
 
 
@@ -34,6 +37,14 @@ class OutputFormat(str, Enum):
 
 FormatOpt = Annotated[OutputFormat | None, typer.Option(
     "--format", help="table (aligned text), json (as --json) or csv (nested values as JSON) [default: table].")]
+
+
+def store_at(db: str | None, create: bool = False) -> RolloutStore:
+    """The store ``--db`` names. SQLAlchemy is imported here, when a command runs: Tab
+    completion builds every command of a group and must not wait for it."""
+    from evopolctl.store.store import RolloutStore
+
+    return RolloutStore(db, create=create)
 
 
 def output_format(fmt: OutputFormat | None, as_json: bool) -> OutputFormat:

@@ -5,7 +5,7 @@ from __future__ import annotations
 import re
 from datetime import datetime, timedelta, timezone
 from pathlib import Path
-from typing import Annotated
+from typing import TYPE_CHECKING, Annotated
 
 import typer
 from rich.table import Table
@@ -13,7 +13,7 @@ from rich.text import Text
 
 from evopolctl.commands.common import (
     DbOpt, FormatOpt, JsonOpt, err, output_format, print_json, print_listing, print_table, rollout_doc,
-    writable,
+    store_at, writable,
 )
 from evopolctl.commands.completion import complete_group, complete_run
 from evopolctl.config import MAX_ROLLOUTS
@@ -22,7 +22,9 @@ from evopolctl.export import ExportFormat, TraceFormat, export, export_traces
 from evopolctl.jsondoc import dumps
 from evopolctl.search import parse, run_docs, search
 from evopolctl.store.domain import RunStatus
-from evopolctl.store.store import RolloutStore
+
+if TYPE_CHECKING:
+    from evopolctl.store.store import RolloutStore
 
 runs_app = typer.Typer(help="List, inspect, rename, tag, note and delete runs.", no_args_is_help=True)
 rollouts_app = typer.Typer(help="List and inspect the rollouts of a run, and write out their traces.",
@@ -152,7 +154,7 @@ def runs_list(
     moment = None if since is None else parse_since(since)
     if where is not None:
         parse(where)  # a bad filter is refused before the store is read
-    with RolloutStore(db, create=False) as store:
+    with store_at(db) as store:
         runs = store.list_runs(status=status or (), task=task, group=group, tags=tags, name=name, since=moment)
         docs = search(store, runs, where=where, sort=sort)
     print_listing(docs, RUN_COLUMNS, chosen)
@@ -161,7 +163,7 @@ def runs_list(
 @runs_app.command("show")
 def runs_show(run: RunArg, db: DbOpt = None, as_json: JsonOpt = False) -> None:
     """One run: status, progress, best rollout, resolution, group, tags, where it came from."""
-    with RolloutStore(db, create=False) as store:
+    with store_at(db) as store:
         _show(run_docs(store, [store.get_run(run)])[0], as_json)
 
 
@@ -172,7 +174,7 @@ def runs_delete(
     db: DbOpt = None,
 ) -> None:
     """Delete runs with everything they own: rollouts, traces, learner states, re-fits, tags."""
-    with RolloutStore(db, create=False) as store:
+    with store_at(db) as store:
         found = list({info.run_id: info for info in map(store.get_run, runs)}.values())  # all exist, or none goes
         listing = ", ".join(f"{r.run_id} ({r.name}, {r.status.value}, {r.n_rollouts} rollouts)" for r in found)
         if not yes:
@@ -192,7 +194,7 @@ def runs_delete(
 def runs_rename(run: RunArg, new: Annotated[str, typer.Argument(help="The new name (unique, not a number).")],
                 db: DbOpt = None, as_json: JsonOpt = False) -> None:
     """Give a run a new name; its id and everything it holds stay."""
-    with RolloutStore(db, create=False) as store:
+    with store_at(db) as store:
         info = store.get_run(run)
         renamed = store.rename_run(info.run_id, new)
         if as_json:
@@ -206,7 +208,7 @@ def runs_tag(run: RunArg, tags: Annotated[list[str], typer.Argument(help="KEY=VA
              db: DbOpt = None, as_json: JsonOpt = False) -> None:
     """Set tags on a run (a key it has gets the new value)."""
     pairs = _key_values(tags, "tag")
-    with RolloutStore(db, create=False) as store:
+    with store_at(db) as store:
         _tags_done(store, store.tag_run(store.get_run(run).run_id, pairs), as_json)
 
 
@@ -214,7 +216,7 @@ def runs_tag(run: RunArg, tags: Annotated[list[str], typer.Argument(help="KEY=VA
 def runs_note(run: RunArg, text: Annotated[str, typer.Argument(help='The note (free text; "" removes it).')],
               db: DbOpt = None, as_json: JsonOpt = False) -> None:
     """Keep a free-text note with a run (it replaces the one it had), shown by runs show and the report."""
-    with RolloutStore(db, create=False) as store:
+    with store_at(db) as store:
         noted = store.note_run(store.get_run(run).run_id, text)
         if as_json:
             print_json(run_docs(store, [noted])[0])
@@ -226,7 +228,7 @@ def runs_note(run: RunArg, text: Annotated[str, typer.Argument(help='The note (f
 def runs_untag(run: RunArg, keys: Annotated[list[str], typer.Argument(help="Keys of the tags to remove.")],
                db: DbOpt = None, as_json: JsonOpt = False) -> None:
     """Remove tags from a run."""
-    with RolloutStore(db, create=False) as store:
+    with store_at(db) as store:
         _tags_done(store, store.untag_run(store.get_run(run).run_id, keys), as_json)
 
 
@@ -254,7 +256,7 @@ def rollouts_list(
 ) -> None:
     """The rollouts of a run, in order (or the best N)."""
     chosen = output_format(fmt, as_json)
-    with RolloutStore(db, create=False) as store:
+    with store_at(db) as store:
         rollouts = store.rollouts(store.get_run(run).run_id, best=best)
     print_listing([rollout_doc(r) for r in rollouts], ROLLOUT_COLUMNS, chosen)
 
@@ -267,7 +269,7 @@ def rollouts_show(
     as_json: JsonOpt = False,
 ) -> None:
     """One rollout: knots, reward, status, metrics and the names of its traces."""
-    with RolloutStore(db, create=False) as store:
+    with store_at(db) as store:
         _show(rollout_doc(store.rollout(store.get_run(run).run_id, index)), as_json)
 
 
@@ -284,7 +286,7 @@ def rollouts_traces(
     fmt = TraceFormat.of(out_path)
     chosen = None if names is None else [n.strip() for n in names.split(",") if n.strip()]
     writable(out_path)
-    with RolloutStore(db, create=False) as store:
+    with store_at(db) as store:
         info = store.get_run(run)
         traces = store.traces(info.run_id, index, chosen)
     if not traces:
@@ -303,7 +305,7 @@ def export_cmd(
     true/false) to CSV or Parquet."""
     chosen = ExportFormat.of(fmt, out_path)
     writable(out_path)
-    with RolloutStore(db, create=False) as store:
+    with store_at(db) as store:
         n = export(store.rollouts(store.get_run(run).run_id), chosen, out_path)
     err.print(f"wrote {n} rollouts to {out_path}")
 

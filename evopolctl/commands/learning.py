@@ -9,13 +9,13 @@ from collections.abc import Iterator, Sequence
 from contextlib import ExitStack, contextmanager
 from functools import partial
 from pathlib import Path
-from typing import Annotated
+from typing import TYPE_CHECKING, Annotated
 
 import typer
 
 from evopolctl import api, loop
 from evopolctl.commands.common import (DbOpt, JsonOpt, err, print_json, resume_hint, say,
-                                       with_db)
+                                       store_at, with_db)
 from evopolctl.commands.completion import complete_group, complete_run
 from evopolctl.commands.progress import Pause, clock, every_s, progress
 from evopolctl.compare import default_group, parse_sweep_param, study_points
@@ -26,8 +26,10 @@ from evopolctl.headline import headline
 from evopolctl.search import run_docs
 from evopolctl.store.domain import RunStatus
 from evopolctl.store.database import check_folder
-from evopolctl.store.store import RolloutStore
 from evopolctl.workers import Backend, WorkerLost, check_pool_args
+
+if TYPE_CHECKING:
+    from evopolctl.store.store import RolloutStore
 
 WorkersOpt = Annotated[int, typer.Option("--workers", min=1, help="Workers that run a batch's rollouts (learn, resume) or the runs (compare) side by side; results do not depend on it.")]
 BackendOpt = Annotated[Backend, typer.Option("--backend", help="Where workers run: local processes or a Ray cluster.")]
@@ -218,7 +220,7 @@ def compare(
     workers = api.fit_workers(workers, n_runs, "run", f"the comparison has {n_runs}", warn)
     if group is None:  # named before any work: the interrupt hint repeats it
         check_folder(db)
-        with RolloutStore(db) as store:
+        with store_at(db, create=True) as store:
             group = default_group(store, experiment, study=bool(swept))
     group_name = group
     hint = compare_hint(file, group_name, seeds, seed_base, chosen, sweep_points, db, sweep_param,

@@ -8,12 +8,11 @@ from typing import Annotated
 
 import typer
 
-from evopolctl.commands.common import DbOpt, err, writable_dir
+from evopolctl.commands.common import DbOpt, err, store_at, writable_dir
 from evopolctl.commands.completion import complete_run
 from evopolctl.commands.progress import Bar, Lines, progress
 from evopolctl.errors import BadInput
 from evopolctl.store.domain import RunInfo
-from evopolctl.store.store import RolloutStore
 
 
 class Shown:
@@ -54,7 +53,7 @@ def report(
         raise BadInput("report: --force goes with --all (report RUN always draws)")
     from evopolctl.report.summary import build_report  # matplotlib: only for this command
 
-    with RolloutStore(db, create=False) as store, ExitStack() as stack:
+    with store_at(db) as store, ExitStack() as stack:
         if every:
             from evopolctl.report.overview import build_overview
 

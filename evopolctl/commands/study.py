@@ -6,9 +6,8 @@ from typing import Annotated
 
 import typer
 
-from evopolctl.commands.common import DbOpt, JsonOpt, OutputFormat, err, print_json, print_listing
+from evopolctl.commands.common import DbOpt, JsonOpt, OutputFormat, err, print_json, print_listing, store_at
 from evopolctl.commands.completion import complete_study
-from evopolctl.store.store import RolloutStore
 
 
 def study(
@@ -22,7 +21,7 @@ def study(
     frequencies against the robot's modes (docs/study.md). Without NAME: the store's studies."""
     from evopolctl.study import GIVES_WAY, list_studies, study_rows, summarize_study
 
-    with RolloutStore(db, create=False) as store:
+    with store_at(db) as store:
         if name is None:
             studies = list_studies(store)
             print_listing(studies, [("study", lambda d: d["study"]),

@@ -46,9 +46,17 @@ def test_completing_a_command_name_imports_no_command_module():
     assert out.split() == ["runs"], out
 
 
-def test_a_command_loads_its_module_when_it_runs():
+def test_a_command_loads_its_module_when_it_runs_and_the_store_only_when_it_reads_one(tmp_path):
     _, heavy = imported_by("runs", "--help")
-    assert "evopolctl.commands.inspect" in heavy and "sqlalchemy" in heavy
+    assert "evopolctl.commands.inspect" in heavy and "sqlalchemy" not in heavy
+    _, heavy = imported_by("runs", "list", "--db", str(tmp_path / "none.db"))
+    assert "sqlalchemy" in heavy
+
+
+def test_completing_inside_a_command_needs_no_sqlalchemy():
+    out, heavy = imported_by(env={"_EVOPOLCTL_COMPLETE": "complete_bash", "COMP_WORDS": "evopolctl runs sh", "COMP_CWORD": "2"})
+    assert "evopolctl.commands.inspect" in heavy and not any(m.startswith("sqlalchemy") for m in heavy), heavy
+    assert out.split() == ["show"], out
 
 
 def test_the_command_table_says_what_each_command_says_and_lists_every_command():
