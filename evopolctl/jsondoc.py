@@ -9,9 +9,14 @@ from __future__ import annotations
 
 import json
 import math
+import sys
 from typing import Any
 
-import numpy as np
+
+def _numpy():
+    # numpy values exist only once numpy is imported: a command that never did (Tab
+    # completion, --help) need not wait for it
+    return sys.modules.get("numpy")
 
 
 def dumps(doc: Any, **kwargs: Any) -> str:
@@ -21,9 +26,10 @@ def dumps(doc: Any, **kwargs: Any) -> str:
 
 def finite(o: Any) -> Any:
     """``o`` with every NaN or infinite float (in dicts, lists, tuples, arrays) replaced by None."""
-    if isinstance(o, np.ndarray):
+    np = _numpy()
+    if np is not None and isinstance(o, np.ndarray):
         return finite(o.tolist())
-    if isinstance(o, (float, np.floating)):
+    if isinstance(o, float) or np is not None and isinstance(o, np.floating):
         return float(o) if math.isfinite(o) else None
     if isinstance(o, dict):
         return {k: finite(v) for k, v in o.items()}
@@ -33,7 +39,8 @@ def finite(o: Any) -> Any:
 
 
 def _default(o: Any) -> Any:
-    if isinstance(o, np.generic):
+    np = _numpy()
+    if np is not None and isinstance(o, np.generic):
         return o.item()
     if hasattr(o, "isoformat"):
         return o.isoformat()

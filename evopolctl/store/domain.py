@@ -10,11 +10,12 @@ from collections.abc import Mapping
 from dataclasses import dataclass, field
 from datetime import datetime
 from enum import Enum
-from typing import Any
-
-import numpy as np
+from typing import TYPE_CHECKING, Any
 
 from evopolctl.execution import RolloutStatus
+
+if TYPE_CHECKING:  # the arrays' type only
+    import numpy as np
 
 
 class RunStatus(str, Enum):
