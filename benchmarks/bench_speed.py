@@ -3,7 +3,8 @@
     python benchmarks/bench_speed.py [--quick] [--rollouts N] [--repeat R]
 
 0. ``plan``: ``plan_gait`` of runs/walking-sim.toml (the constant nominal height), median of
-   20, against one bare ``mujoco.rollout`` of the same walk (below), interleaved.
+   20, against one bare ``mujoco.rollout`` of the same walk (below), interleaved; and the same
+   plan with numpy computing the legs' IK and CoM instead of the compiled ``gait/_leg_com.c``.
 1. ``rollout``: one walking rollout of runs/walking-sim.toml (``MujocoExecutor.run`` of the
    constant nominal height: feed-forward, physics, measurement) against one
    ``mujoco.rollout.rollout`` call of the same model, initial state and controls; interleaved,
@@ -35,6 +36,7 @@ import sqlite3
 import tempfile
 import time
 from pathlib import Path
+from unittest import mock
 
 import mujoco
 import numpy as np
@@ -44,6 +46,7 @@ from bench_learning import merge_results
 from bench_store import Filler, make_traces
 
 from evopolctl.config import load_experiment
+from evopolctl.gait import body
 from evopolctl.loop import learn, start_run
 from evopolctl.policy import SplinePolicy
 from evopolctl.sim.executor import _on_sim_grid, drive_controls, initial_state
@@ -96,14 +99,18 @@ def timed(f, *args) -> tuple[float, float]:
 def bench_plan(task: WalkingTask, bare: Bare) -> dict:
     policy = SplinePolicy(task.initial(4)[0], cyclic=True)
     task.plan(policy)  # warm-up: imports, and the plan's policy-independent part (cached)
-    plans, base = [], []
+    plans, numpy_plans, base = [], [], []
     for i in range(PLANS):
         plans.append(timed(task.plan, policy))
+        with mock.patch.object(body, "_native", lambda: None):  # the same plan with numpy's IK and CoM
+            numpy_plans.append(timed(task.plan, policy))
         if i % (PLANS // PLAN_BASELINES) == 0:
             base.append(bare.run())
-    (wall, cpu), (bare_wall, _) = zip(*plans), zip(*base)
-    doc = {"plan_gait": stats(wall), "plan_gait_cpu": stats(cpu), "mujoco_rollout": stats(bare_wall)}
+    (wall, cpu), (numpy_wall, numpy_cpu), (bare_wall, _) = zip(*plans), zip(*numpy_plans), zip(*base)
+    doc = {"plan_gait": stats(wall), "plan_gait_cpu": stats(cpu), "plan_gait_numpy": stats(numpy_wall),
+           "plan_gait_numpy_cpu": stats(numpy_cpu), "mujoco_rollout": stats(bare_wall), "compiled": body._native() is not None}
     doc["ratio_median"] = doc["plan_gait"]["median_s"] / doc["mujoco_rollout"]["median_s"]
+    doc["numpy_over_compiled"] = doc["plan_gait_numpy"]["median_s"] / doc["plan_gait"]["median_s"]
     return doc
 
 
@@ -235,7 +242,8 @@ def main() -> None:
     out["plan"] = r = bench_plan(task, bare)
     print(f"plan: plan_gait {1e3 * r['plan_gait']['median_s']:.1f} ms median of {PLANS} (CPU "
           f"{1e3 * r['plan_gait_cpu']['median_s']:.1f} ms; aim <= {AIMS['plan_ms']:g} ms), "
-          f"{r['ratio_median']:.3f}x a bare rollout ({1e3 * r['mujoco_rollout']['median_s']:.0f} ms)")
+          f"{r['ratio_median']:.3f}x a bare rollout ({1e3 * r['mujoco_rollout']['median_s']:.0f} ms); with numpy's IK and "
+          f"CoM instead of gait/_leg_com.c {1e3 * r['plan_gait_numpy']['median_s']:.1f} ms ({r['numpy_over_compiled']:.2f}x)")
     coman = WalkingTask(experiment.task.model_copy(update={
         "sim": experiment.task.sim.model_copy(update={"controller": Controller.COMAN})}))
     for key, t in (("rollout", task), ("rollout_coman", coman)):
