@@ -10,7 +10,7 @@ from typing import Annotated
 
 import typer
 
-from evopolctl.commands.common import DbOpt, err
+from evopolctl.commands.common import DbOpt, err, store_at
 from evopolctl.errors import BadInput
 from evopolctl.extras import import_extra
 
@@ -35,13 +35,12 @@ def serve(
     import uvicorn
 
     from evopolctl.serve.app import create_app
-    from evopolctl.store.store import RolloutStore
 
     if token is None and not _loopback(host):
         token = secrets.token_urlsafe(24)
         err.print(f"--host {host} is reachable from other machines: every request needs this token (shown once): {token}")
     sock = _bound(host, port)
-    with RolloutStore(db, create=False) as store:
+    with store_at(db) as store:
         app = create_app(store, token=token, reports=reports)
         shown = f"[{host}]" if ":" in host else host
         url = f"http://{shown}:{sock.getsockname()[1]}/"

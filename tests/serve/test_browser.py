@@ -15,7 +15,8 @@ from selenium.webdriver.support.ui import WebDriverWait
 
 from .conftest import cli, console_errors, experiment, serving
 
-pytestmark = pytest.mark.slow
+# slow, and exclusive: they time the pages against the wall clock (within 2 s)
+pytestmark = [pytest.mark.slow, pytest.mark.exclusive]
 
 
 def watch(driver, script: str, seconds: float, learn: subprocess.Popen) -> list[tuple[float, object]]:

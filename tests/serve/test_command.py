@@ -75,6 +75,7 @@ def test_the_token_can_come_from_the_environment_and_is_then_not_printed(functio
 
 
 @pytest.mark.slow
+@pytest.mark.exclusive  # times the polls against the wall clock
 def test_a_poll_sees_the_rollouts_a_learn_writes_within_2_s(tmp_path):
     db = str(tmp_path / "store.db")
     cli("learn", str(experiment(tmp_path, 2, "first")), "--db", db)  # the store exists before serve opens it
