@@ -10,10 +10,13 @@ import sys
 import time
 
 import pytest
-from selenium.webdriver.common.by import By
-from selenium.webdriver.support.ui import WebDriverWait
 
-from .conftest import cli, console_errors, experiment, serving
+pytest.importorskip("selenium", reason="the browser tests drive chromium through selenium (the test extra)")
+
+from selenium.webdriver.common.by import By  # noqa: E402
+from selenium.webdriver.support.ui import WebDriverWait  # noqa: E402
+
+from .conftest import cli, console_errors, experiment, serving  # noqa: E402
 
 # slow, and exclusive: they time the pages against the wall clock (within 2 s)
 pytestmark = [pytest.mark.slow, pytest.mark.exclusive]
