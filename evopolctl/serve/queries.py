@@ -67,8 +67,9 @@ def runs_page(store: RolloutStore, q: RunsQuery) -> tuple[list[dict], int]:
         rows = store.run_rows(status=statuses, task=q.task, group=q.group, tags=q.tags)
         rows.sort(key=lambda r: _order(vars(r), field_of), reverse=q.descending)
         chosen = rows[first:first + q.per_page]
-        docs = run_docs(store, store.runs_by_id([r.run_id for r in chosen]))
-        return [_listed(d, r.live) for d, r in zip(docs, chosen)], len(rows)
+        live = {r.run_id: r.live for r in chosen}  # by id: a run deleted meanwhile is left out
+        docs = run_docs(store, store.runs_by_id(list(live)))
+        return [_listed(d, live[d["run_id"]]) for d in docs], len(rows)
     runs = store.list_runs(status=statuses, task=q.task, group=q.group, tags=q.tags)
     docs = search(store, runs, where=q.where, sort=None if field_of else f"{q.sort} {'desc' if q.descending else 'asc'}")
     if field_of is not None:
