@@ -14,6 +14,8 @@ import pytest
 
 from evopolctl.store import RolloutStore
 
+pytestmark = pytest.mark.exclusive  # wall-clock timing (a writer waiting its turn)
+
 
 def _hold_write_transaction(db_path) -> sqlite3.Connection:
     """Another connection in the middle of a write: an uncommitted rollout of run 1."""
@@ -69,8 +71,6 @@ def test_writer_waits_for_another_writers_lock(sqlite_only, store, db_path, run,
 WRITER = """
 import sys
 from evopolctl.store import RolloutIndexConflict, RolloutRecord, RolloutStore
-
-pytestmark = pytest.mark.exclusive  # wall-clock timing (heartbeats, stops within a second)
 url, run_id, writer, total = sys.argv[1], int(sys.argv[2]), int(sys.argv[3]), int(sys.argv[4])
 mine = 0
 with RolloutStore(url, create=False) as store:
