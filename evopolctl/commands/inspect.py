@@ -16,7 +16,7 @@ from evopolctl.commands.common import (
     writable,
 )
 from evopolctl.commands.completion import complete_group, complete_run
-from evopolctl.config import MAX_ROLLOUTS
+from evopolctl.config import MAX_ROLLOUTS, TASK_KINDS
 from evopolctl.errors import BadInput
 from evopolctl.export import ExportFormat, TraceFormat, export, export_traces
 from evopolctl.jsondoc import dumps
@@ -135,7 +135,7 @@ RUN_COLUMNS = (
 @runs_app.command("list")
 def runs_list(
     status: Annotated[list[RunStatus] | None, typer.Option(help="Only runs with this status (repeat for several).")] = None,
-    task: Annotated[str | None, typer.Option(help="Only runs of this task: function, obstacles, walking.")] = None,
+    task: Annotated[str | None, typer.Option(help=f"Only runs of this task: {', '.join(TASK_KINDS)}.")] = None,
     group: Annotated[str | None, typer.Option(help="Only the runs of this comparison group.", autocompletion=complete_group)] = None,
     tag: Annotated[list[str] | None, typer.Option(help="Only runs tagged KEY=VALUE (repeat: all of them).")] = None,
     name: Annotated[str | None, typer.Option(help="Only runs whose name matches this shell pattern ('walk*').")] = None,
