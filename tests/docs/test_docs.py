@@ -40,8 +40,8 @@ SLOW = {
 LANGUAGES = {"console", "bash", "python", "text", "toml", "sql", "json"}
 RUN = {"console", "bash", "python"}
 SYBIL = Sybil(parsers=[ConsoleParser(), BashParser(), PythonCodeBlockParser(), SkipParser()], path=str(ROOT))
-FENCE = re.compile(r"^```(\S*)\s*$")
-SKIP = re.compile(r'^<!-- skip: next (?P<reason>"[^"]+") -->$')
+FENCE = re.compile(r"^\s*```(\S*)\s*$")
+SKIP = re.compile(r'^\s*<!-- skip: next (?P<reason>"[^"]+") -->$')
 
 
 def _folder(tmp_path: Path) -> Path:
@@ -87,7 +87,7 @@ def test_every_block_is_run_or_marked_illustrative_with_a_reason(doc):
     for number, language, previous in _fences(doc):
         if language not in LANGUAGES:
             problems.append(f"{doc}:{number}: a block of language {language or 'none'!r}; give one of {sorted(LANGUAGES)}")
-        if previous.startswith("<!-- skip") and not SKIP.match(previous):
+        if previous.strip().startswith("<!-- skip") and not SKIP.match(previous):
             problems.append(f"{doc}:{number}: a skip without a reason; write <!-- skip: next \"why\" -->")
         if SKIP.match(previous) and language not in RUN:
             problems.append(f"{doc}:{number}: a skip before a block that never runs")
