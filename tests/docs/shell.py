@@ -9,7 +9,8 @@ checked").
 
 Both run the venv's ``evopolctl`` (the directory of ``sys.executable`` leads PATH), in the folder
 ``example.namespace["folder"]``, never with the caller's ``EVOPOL_DB``: the default store is that
-folder's runs/evopol.db.
+folder's runs/evopol.db. :func:`run_session` runs a block elsewhere, on a store a test built
+(tests/walking/test_study.py checks docs/cli.md's study table on its tiny study).
 """
 
 from __future__ import annotations
@@ -104,16 +105,28 @@ def session(source: str) -> list[tuple[str, list[str]]]:
     return steps
 
 
-def environment() -> dict[str, str]:
+def _bash(script: str, folder: Path, db: str | None = None) -> subprocess.CompletedProcess:
     env = {k: v for k, v in os.environ.items() if k not in ("EVOPOL_DB", "COLUMNS", "EVOPOLCTL_DEBUG")}
     env["PATH"] = str(Path(sys.executable).parent) + os.pathsep + env.get("PATH", "")
     env["NO_COLOR"] = "1"
-    return env
-
-
-def _bash(script: str, folder: Path) -> subprocess.CompletedProcess:
-    return subprocess.run(["bash", "-c", script], cwd=folder, env=environment(), stdout=subprocess.PIPE,
+    if db is not None:
+        env["EVOPOL_DB"] = db
+    return subprocess.run(["bash", "-c", script], cwd=folder, env=env, stdout=subprocess.PIPE,
                           stderr=subprocess.STDOUT, text=True, timeout=600)
+
+
+def run_session(source: str, folder: Path, db: str | None = None) -> str | None:
+    """Run a console block's commands in ``folder`` (on the store ``db``, else the folder's
+    default one); None when each printed what the block shows, else the first difference."""
+    steps = session(source)
+    # each command's status survives the marker line, so `echo $?` reads the command's own
+    script = "\n".join(f"{command}\n__status=$?; echo '{MARK}'; (exit $__status)" for command, _ in steps)
+    outputs = _bash(script, folder, db).stdout.split(MARK + "\n")
+    for (command, shown), printed in zip(steps, outputs):
+        problem = mismatch(shown, printed.splitlines())
+        if problem:
+            return f"$ {command}\n{problem}"
+    return None
 
 
 class ConsoleParser(CodeBlockParser):
@@ -123,15 +136,7 @@ class ConsoleParser(CodeBlockParser):
         super().__init__(language="console")
 
     def evaluate(self, example: Example) -> str | None:
-        steps = session(example.parsed)
-        # each command's status survives the marker line, so `echo $?` reads the command's own
-        script = "\n".join(f"{command}\n__status=$?; echo '{MARK}'; (exit $__status)" for command, _ in steps)
-        outputs = _bash(script, example.namespace["folder"]).stdout.split(MARK + "\n")
-        for (command, shown), printed in zip(steps, outputs):
-            problem = mismatch(shown, printed.splitlines())
-            if problem:
-                return f"$ {command}\n{problem}"
-        return None
+        return run_session(example.parsed, example.namespace["folder"])
 
 
 class BashParser(CodeBlockParser):

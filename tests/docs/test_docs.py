@@ -32,7 +32,6 @@ DOCS = ["README.md", *sorted(p.relative_to(ROOT).as_posix() for p in (ROOT / "do
 #: documents whose examples take more than a few seconds, and what takes the time
 SLOW = {
     "docs/cli.md": "learns runs/walking-short.toml, plans a gait, runs sim run, modes, resonance: about 45 s",
-    "docs/store.md": "learns 4 rollouts of runs/walking-short.toml, about 5 s",
     "docs/api.md": "learns, resumes and compares its example task: 369 rollouts, about 7 s",
     "docs/benchmarks.md": "plans the walking gait 21 times, about 4 s",
 }

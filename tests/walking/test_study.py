@@ -9,6 +9,7 @@ import signal
 import subprocess
 import sys
 import time
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -227,6 +228,16 @@ def test_the_study_table_fits_100_columns_with_whole_setting_names_and_the_energ
         h.strip() for h in next(line for line in wide.splitlines() if "\u2503" in line).split("\u2503")}
     assert set(doc["points"][0]["variants"]["evolving"]) >= {"saving_vs_initial_by_metric", "spring_energy_per_cycle",
                                                              "com_offset_mm", "com_dominant_hz", "per_seed"}
+
+
+def test_docs_cli_md_shows_the_tiny_study_as_the_study_command_prints_it(study_db, tmp_path):
+    """docs/cli.md's `study tiny` block (not run by tests/docs, which would learn the study again)."""
+    from tests.docs.shell import run_session
+
+    doc = (Path(__file__).resolve().parents[2] / "docs" / "cli.md").read_text()
+    (block,) = re.findall(r"```console\n(\$ evopolctl study tiny\n.*?)```", doc, flags=re.S)
+    problem = run_session(block, tmp_path, db=str(study_db))
+    assert problem is None, problem
 
 
 def test_an_unknown_study_exits_2_naming_it_and_the_studies_there_are(study_db):
