@@ -355,6 +355,10 @@ def walking_report(store: RolloutStore, run: RunInfo, params: WalkingTaskParams,
     entries.append(("joint_energy.png", "Fig. 10: cumulative energy per joint, initial vs best"))
 
     supported = best_tr["contact"].any(axis=1)
+    # Not the first sample: the contact solver's first solve from rest, the feet carrying a tenth
+    # of the weight (17 of 180 N in runs/sim.toml), puts that ZMP anywhere on the soles (or NaN),
+    # and its line to the next sample was a straight stroke across the figure.
+    supported[0] = False
     zmp_figure(out / "zmp.png", best_tr["zmp_measured"][supported], best_tr["zmp_ref"][supported],
                {"left": footholds(best_tr["foot_left"], best_tr["contact"][:, 0]),
                 "right": footholds(best_tr["foot_right"], best_tr["contact"][:, 1])},

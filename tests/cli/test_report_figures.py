@@ -114,6 +114,10 @@ def test_the_walking_figures_agree_with_summary_json_and_draw_what_they_name(run
     assert min(h[:, 0].min() for h in polygons) == pytest.approx(x_lo) or min(h[:, 0].min() for h in polygons) > x_lo
     assert max(h[:, 0].max() for h in polygons) == pytest.approx(x_hi, abs=1e-6)  # the last step's too
     zmp = next(l for l in ax.get_lines() if l.get_label().startswith("measured ZMP")).get_xydata()
+    reference = next(l for l in ax.get_lines() if l.get_label() == "ZMP reference").get_xydata()
+    # the line starts where the robot stands, at the reference, not at the first sample's start-up
+    # transient (a point up to 16 cm away, stroked across the figure)
+    assert np.linalg.norm(zmp[0] - reference[0]) < 0.01 and len(zmp) == len(reference)
     left, right = ax.get_xlim()
     assert left == pytest.approx(min(x_lo, zmp[:, 0].min()) - 0.01, abs=1e-6)
     assert right == pytest.approx(max(x_hi, zmp[:, 0].max()) + 0.01, abs=1e-6)
