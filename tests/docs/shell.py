@@ -3,7 +3,9 @@ checked").
 
 - ```` ```console ```` blocks are sessions: ``$ COMMAND`` lines, each followed by the output it
   prints (stdout and stderr together, as a terminal shows them). The block runs as one bash
-  script in the document's folder, so ``echo $?`` and files written by an earlier command work.
+  script in the document's folder, so ``echo $?`` and files written by an earlier command work;
+  a block of plain ``evopolctl ARGS`` commands calls the console entry point in this process
+  instead (the same function the script runs, without an interpreter's start-up per command).
   Each command's output is matched by :func:`mismatch`.
 - ```` ```bash ```` blocks are scripts without output: they must exit 0.
 
@@ -15,8 +17,11 @@ folder's runs/evopol.db. :func:`run_session` runs a block elsewhere, on a store 
 
 from __future__ import annotations
 
+import contextlib
+import io
 import os
 import re
+import shlex
 import subprocess
 import sys
 from decimal import Decimal
@@ -29,6 +34,8 @@ from sybil.parsers.markdown import CodeBlockParser
 NUMBER = r"[-+]?\d+(?:\.\d+)?(?:[eE][-+]?\d+)?"
 TOKEN = re.compile(rf"(\.\.\.)|({NUMBER})|(\s+)")
 MARK = "\x1e@@evopolctl-docs-command@@"
+#: a command the entry point can run without a shell
+PLAIN = re.compile(r"evopolctl(\s[^|&;<>$`\\\n]*)?")
 
 
 def _pattern(expected: str) -> tuple[re.Pattern, list[str]]:
@@ -115,13 +122,35 @@ def _bash(script: str, folder: Path, db: str | None = None) -> subprocess.Comple
                           stderr=subprocess.STDOUT, text=True, timeout=600)
 
 
-def run_session(source: str, folder: Path, db: str | None = None) -> str | None:
+def _in_process(command: str) -> str:
+    """What ``evopolctl ARGS`` prints, stdout and stderr in the order written, from the console
+    entry point called in this process (no interpreter start and imports: a second or more
+    each on the loaded 2-core machine)."""
+    from evopolctl.cli import main
+
+    printed = io.StringIO()
+    with contextlib.redirect_stdout(printed), contextlib.redirect_stderr(printed):
+        try:
+            main(shlex.split(command, comments=True)[1:])
+        except SystemExit:
+            pass
+    return printed.getvalue()
+
+
+def run_session(source: str, folder: Path, db: str | None = None, in_process: bool = False) -> str | None:
     """Run a console block's commands in ``folder`` (on the store ``db``, else the folder's
-    default one); None when each printed what the block shows, else the first difference."""
+    default one); None when each printed what the block shows, else the first difference.
+
+    ``in_process`` (the caller's working directory being ``folder``, without ``EVOPOL_DB``): a
+    block whose every command is a plain ``evopolctl ARGS`` (no pipe, redirection, ``$``) calls
+    the entry point here; any other block runs in bash, so ``echo $?`` and pipes work."""
     steps = session(source)
-    # each command's status survives the marker line, so `echo $?` reads the command's own
-    script = "\n".join(f"{command}\n__status=$?; echo '{MARK}'; (exit $__status)" for command, _ in steps)
-    outputs = _bash(script, folder, db).stdout.split(MARK + "\n")
+    if in_process and all(PLAIN.fullmatch(command) for command, _ in steps):
+        outputs = [_in_process(command) for command, _ in steps]
+    else:
+        # each command's status survives the marker line, so `echo $?` reads the command's own
+        script = "\n".join(f"{command}\n__status=$?; echo '{MARK}'; (exit $__status)" for command, _ in steps)
+        outputs = _bash(script, folder, db).stdout.split(MARK + "\n")
     for (command, shown), printed in zip(steps, outputs):
         problem = mismatch(shown, printed.splitlines())
         if problem:
@@ -136,7 +165,7 @@ class ConsoleParser(CodeBlockParser):
         super().__init__(language="console")
 
     def evaluate(self, example: Example) -> str | None:
-        return run_session(example.parsed, example.namespace["folder"])
+        return run_session(example.parsed, example.namespace["folder"], in_process=True)
 
 
 class BashParser(CodeBlockParser):

@@ -25,7 +25,7 @@ import pytest
 from sybil import Sybil
 from sybil.parsers.markdown import PythonCodeBlockParser, SkipParser
 
-from tests.docs.shell import BashParser, ConsoleParser, line_matches, mismatch, session
+from tests.docs.shell import BashParser, ConsoleParser, line_matches, mismatch, run_session, session
 
 ROOT = Path(__file__).resolve().parents[2]
 DOCS = ["README.md", *sorted(p.relative_to(ROOT).as_posix() for p in (ROOT / "docs").glob("*.md"))]
@@ -119,3 +119,12 @@ def test_a_line_of_dots_stands_for_any_lines_and_every_other_line_must_be_printe
 
 def test_a_session_is_commands_with_their_output_and_backslashes_continue_a_command():
     assert session("$ a \\\n  b\nout 1\n$ c\n") == [("a \\\n  b", ["out 1"]), ("c", [])]
+
+
+@pytest.mark.parametrize("in_process", [True, False])
+def test_a_session_that_prints_other_than_shown_fails_naming_the_command_both_in_process_and_in_bash(
+        in_process, tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    assert run_session("$ evopolctl --version\nevopolctl 0.1.0\n", tmp_path, in_process=in_process) is None
+    problem = run_session("$ evopolctl --version\nevopolctl 0.2.0\n", tmp_path, in_process=in_process)
+    assert problem.startswith("$ evopolctl --version\nthe docs show:\nevopolctl 0.2.0") and "evopolctl 0.1.0" in problem
