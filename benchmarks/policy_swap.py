@@ -42,9 +42,9 @@ def main() -> None:
             energies = []
             for seed, knots in learned:
                 out = task.evaluate((SplinePolicy(np.asarray(knots), cyclic=True),))
-                energies.append(out.energy if out.status.value == "ok" else None)
+                energies.append(out.metrics.get("energy_per_cycle") if out.status.value == "ok" else None)
                 rows.append({"learned_on": learned_on, "run_on": run_on, "seed": seed, "status": out.status.value,
-                             "reason": out.reason, "energy_per_cycle": out.energy, "best_constant": constant})
+                             "reason": out.reason, "energy_per_cycle": out.metrics.get("energy_per_cycle"), "best_constant": constant})
             ok = np.array([e for e in energies if e is not None])
             saving = 1.0 - ok / constant if constant and ok.size else np.array([])
             failed = len(energies) - ok.size

@@ -42,7 +42,7 @@ def main() -> None:
                     out = task.evaluate((SplinePolicy(knots, cyclic=True),))
                     rows.append({"point": point["overrides"], "setting": path, "value": value, "gait": name,
                                  "status": out.status.value, "reason": out.reason,
-                                 "energy": out.energy if out.status.value == "ok" else None})
+                                 "energy": out.metrics.get("energy_per_cycle") if out.status.value == "ok" else None})
     print(f"| point | {args.perturb.partition('=')[0]} | initial gait | learned gaits: walk / tried | their J per cycle |")
     print("| --- | --- | --- | --- | --- |")
     for key in dict.fromkeys((repr(r["point"]), r["value"]) for r in rows):

@@ -26,6 +26,7 @@ from evopolctl.groups import DEFAULT_VARIANTS
 from evopolctl.config import Experiment, PythonTaskParams, load_experiment, validate_experiment
 from evopolctl.errors import BadInput, ResumeRefused
 from evopolctl.extras import check_before_runs
+from evopolctl.kinds import kind_of
 from evopolctl.store.database import check_folder
 from evopolctl.store.domain import RunInfo
 from evopolctl.store.store import RolloutStore
@@ -97,7 +98,7 @@ def robot_task(experiment: Experiment, robot: str | None, operator: Any, workers
         return None
     if workers != 1:
         raise BadInput("--robot drives one robot: it takes no --workers")
-    if experiment.task.kind != "walking":
+    if not kind_of(experiment.task.kind).takes_executor:
         raise BadInput(f"--robot runs the walking task only; this experiment's task is {experiment.task.kind!r}")
     from evopolctl.robot.client.adapter import RobotExecutor
 

@@ -55,8 +55,6 @@ class Outcome:
         Set by the task that judged the rollout; None from an executor and for ``aborted``.
     reason : str or None
         Why it failed or was aborted.
-    energy : float or None
-        The walking task's energy per cycle, J (None elsewhere).
     metrics : mapping of str to object
         Scalars and small dicts, JSON-ready.
     traces : mapping of str to ndarray
@@ -68,17 +66,12 @@ class Outcome:
     status: RolloutStatus = RolloutStatus.OK
     reward: float | None = None
     reason: str | None = None
-    energy: float | None = None
     metrics: Mapping[str, Any] = field(default_factory=dict)
     traces: Mapping[str, np.ndarray] = field(default_factory=dict, repr=False)
     executor: str = ""
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "status", RolloutStatus(self.status))
-
-    @property
-    def fell(self) -> bool:
-        return bool(self.metrics.get("fell", False))
 
 
 class Executor(Protocol):

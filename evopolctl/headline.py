@@ -1,7 +1,7 @@
 """A run's result in its task's own units: what listings, progress lines, summaries and reports lead with.
 
 The reward is what PoWER maximises, but a user asks "how many joules?" or "how close to the
-goal?". Each task names the rollout figure that answers it (:func:`figure_of`); for walking,
+goal?". Each task kind names the rollout figure that answers it (:func:`figure_of`); for walking,
 lower is better and the saving is against rollout 0, the initial (nominal) gait executed
 without noise. A python task declares its own in ``[task.headline]``; a task that names none
 leads with the reward.
@@ -9,59 +9,21 @@ leads with the reward.
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
+from evopolctl.kinds import REWARD, Figure, kind_of
 from evopolctl.store.domain import Rollout, RolloutStatus, RunInfo
 from evopolctl.store.store import RolloutStore
 
-
-@dataclass(frozen=True)
-class Figure:
-    """What a task's results lead with.
-
-    Attributes
-    ----------
-    key : str or None
-        ``"energy"`` (the rollout's energy column), a metric's name, or None: the reward.
-    quantity, unit : str
-        What the figure is and its unit ("" when it has none).
-    lower_is_better : bool
-    """
-
-    key: str | None
-    quantity: str
-    unit: str = ""
-    lower_is_better: bool = True
-
-    def value(self, rollout: Rollout) -> float | None:
-        """The figure of ``rollout``, or None where it has none (or it is not finite)."""
-        raw = (rollout.reward if self.key is None else rollout.energy if self.key == "energy"
-               else rollout.metrics.get(self.key))
-        if isinstance(raw, bool) or not isinstance(raw, (int, float)) or not math.isfinite(raw):
-            return None
-        return float(raw)
-
-    def label(self) -> str:
-        """``energy (J per cycle)``: an axis label."""
-        return f"{self.quantity} ({self.unit})" if self.unit else self.quantity
-
-
-REWARD = Figure(None, "reward", "", lower_is_better=False)
-
-#: The figure of each built-in task; a python task's is in its experiment (``task.headline``).
-FIGURES = {
-    "walking": Figure("energy", "energy", "J per cycle"),
-    "function": Figure("sse", "squared error"),
-    "obstacles": Figure("distance", "distance to the goal"),
-    "gymnasium": Figure("return", "return", lower_is_better=False),
-}
+__all__ = ["REWARD", "Figure", "Headline", "figure_of", "headline", "headline_of", "headlines"]
 
 
 def figure_of(run: RunInfo) -> Figure:
-    """The figure ``run``'s task leads with (:data:`FIGURES`, a python task's declared one, else the reward)."""
-    if run.task in FIGURES:
-        return FIGURES[run.task]
+    """The figure ``run``'s task leads with: its kind's (:attr:`~evopolctl.kinds.base.TaskKind.figure`),
+    a python task's declared one, else the reward."""
+    kind = kind_of(run.task)
+    if kind is not None and kind.figure is not None:
+        return kind.figure
     declared = run.config.get("experiment", {}).get("task", {}).get("headline")
     if declared:
         return Figure(declared["metric"], declared["metric"], declared.get("unit", ""),

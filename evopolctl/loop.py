@@ -27,6 +27,7 @@ import numpy as np
 
 from evopolctl.config import Experiment
 from evopolctl.errors import ConfigError, EvopolError, ResumeRefused, RolloutAborted, RunNotFound, StoreError
+from evopolctl.kinds import kind_of
 from evopolctl.learners.base import Candidate, Capability, Learner
 from evopolctl.learners.power import PoWER
 from evopolctl.learners.schedules import initial_resolution, next_resolution
@@ -218,8 +219,11 @@ def _stored_knots(params: np.ndarray) -> np.ndarray:
     return params[0] if params.shape[0] == 1 else params
 
 
-def _record(candidate: Candidate, outcome: Outcome, duration: float, stored_as: int | None = None) -> RolloutRecord:
+def _record(experiment: Experiment, candidate: Candidate, outcome: Outcome, duration: float,
+            stored_as: int | None = None) -> RolloutRecord:
     metrics = dict(outcome.metrics)
+    # an aborted rollout was not measured to its end: its energy column stays empty
+    energy = None if outcome.status is RolloutStatus.ABORTED else kind_of(experiment.task.kind).energy_of(metrics)
     metrics["n_clipped"] = candidate.n_clipped
     index = candidate.index if stored_as is None else stored_as
     if index != candidate.index:
@@ -228,7 +232,7 @@ def _record(candidate: Candidate, outcome: Outcome, duration: float, stored_as: 
         index=index, iteration=candidate.iteration, resolution=candidate.resolution,
         knots=_stored_knots(candidate.params),
         reward=math.nan if outcome.reward is None else outcome.reward, status=outcome.status, reason=outcome.reason,
-        energy=outcome.energy, executor=outcome.executor, duration_s=duration, metrics=metrics,
+        energy=energy, executor=outcome.executor, duration_s=duration, metrics=metrics,
         traces=outcome.traces, noiseless=candidate.noiseless)
 
 
@@ -250,7 +254,7 @@ def tell_and_grow(learner: Learner, experiment: Experiment, candidate: Candidate
                               error=g.error, iteration=learner.iterations_done)
             for g in learner.grow(target)
         ]
-    return _record(candidate, outcome, duration, stored_as), regrown
+    return _record(experiment, candidate, outcome, duration, stored_as), regrown
 
 
 def evaluate(task: Task, policies: tuple[SplinePolicy, ...], seed: int | None = None) -> tuple[Outcome, float]:
@@ -344,7 +348,7 @@ def learning_steps(learner: Learner, experiment: Experiment, evaluate_batch: Eva
             batch = batch[: max_rollouts - done_now]
         for candidate, (outcome, duration) in zip(batch, evaluate_batch(batch)):
             if outcome.status is RolloutStatus.ABORTED:
-                yield Step(_record(candidate, outcome, duration, next_index), learner.state(), [], None)
+                yield Step(_record(experiment, candidate, outcome, duration, next_index), learner.state(), [], None)
                 return
             record, reparams = tell_and_grow(learner, experiment, candidate, outcome, duration, next_index)
             yield Step(record, learner.state(), reparams, RolloutEvent(

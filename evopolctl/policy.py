@@ -17,7 +17,7 @@ from functools import cached_property
 import numpy as np
 from scipy.interpolate import CubicSpline
 
-from evopolctl.config import MIN_KNOTS
+from evopolctl.limits import MIN_KNOTS
 from evopolctl.errors import BadInput
 
 

@@ -24,15 +24,20 @@ from typing import Any, Callable, Mapping
 
 from pydantic import ValidationError
 
-from evopolctl.coman import MODEL_VERSION
 from evopolctl.config import Experiment, ScheduleKind, load_experiment
 from evopolctl.errors import BadInput, ResumeRefused, StoredRunUnreadable
+from evopolctl.kinds import TaskKind, kind_of
 from evopolctl.store.domain import RunInfo, RunStatus
 from evopolctl.tasks.base import Task
 from evopolctl.tasks.user import source_of
 
 
+def _kind(doc: Mapping[str, Any]) -> TaskKind | None:
+    return kind_of(doc.get("experiment", {}).get("task", {}).get("kind"))
+
+
 def _walking(doc: Mapping[str, Any]) -> bool:
+    # the migrations name the shapes of one kind as it was stored then
     return doc.get("experiment", {}).get("task", {}).get("kind") == "walking"
 
 
@@ -95,8 +100,9 @@ def run_config(experiment: Experiment, *, source: str | None, group: str | None 
            "doc_version": DOC_VERSION}
     if overrides:
         doc["overrides"], doc["study"] = dict(overrides), study
-    if experiment.task.kind == "walking":
-        doc["model"] = MODEL_VERSION
+    model = kind_of(experiment.task.kind).model_version
+    if model is not None:
+        doc["model"] = model
     if sweep_points is not None:
         doc["sweep_points"] = sweep_points
     if source_of(task) is not None:
@@ -105,23 +111,34 @@ def run_config(experiment: Experiment, *, source: str | None, group: str | None 
 
 
 def model_version(run: RunInfo) -> int | None:
-    """The version of the COMAN model a walking run was learned on; None for another task."""
+    """The version of the robot model a run was learned on (walking: COMAN's); None for a task
+    kind without a model (:attr:`~evopolctl.kinds.base.TaskKind.model_version`)."""
     doc = migrate(run.config)
-    return doc.get("model", 1) if _walking(doc) else None
+    kind = _kind(doc)
+    # runs stored before versions were recorded were learned on model 1 (migration 1)
+    return None if kind is None or kind.model_version is None else doc.get("model", 1)
 
 
 def on_this_model(run: RunInfo) -> bool:
     """Whether ``run``'s robot is the one this evopolctl simulates (every run of another
     task is): only then may a report or a study compute from today's model what a run's
     rollouts did not store (its standing modes, its resonance)."""
-    return model_version(run) in (None, MODEL_VERSION)
+    return model_version(run) in (None, _today(run))
+
+
+def _today(run: RunInfo) -> int | None:
+    """The model version this evopolctl simulates for ``run``'s task kind."""
+    kind = kind_of(run.task)
+    return None if kind is None else kind.model_version
 
 
 def controller_of(experiment: Mapping[str, Any]) -> str | None:
     """The controller a stored (JSON) experiment document drives the MuJoCo model with (runs from
     before the setting existed had ``ideal``); None for a task without one."""
     task = experiment.get("task", {})
-    if task.get("kind") != "walking" or task.get("executor", "mujoco") != "mujoco":
+    kind = kind_of(task.get("kind"))
+    # a kind whose table has a [sim] table (walking) drives the MuJoCo model unless it runs elsewhere
+    if kind is None or "sim" not in kind.params.model_fields or task.get("executor", "mujoco") != "mujoco":
         return None
     return task.get("sim", {}).get("controller", "ideal")
 
@@ -205,11 +222,11 @@ def check_resumable(run: RunInfo) -> None:
     a comparison's run: the file as that run's variant reads it)."""
     if run.status is RunStatus.FINISHED:
         raise ResumeRefused(f"run {run.run_id} ({run.name}) is finished: all {run.n_rollouts} rollouts are stored")
-    model = model_version(run)
-    if model not in (None, MODEL_VERSION):
+    model, today = model_version(run), _today(run)
+    if model not in (None, today):
         raise ResumeRefused(
             f"run {run.run_id} ({run.name}) was learned on version {model} of the COMAN model; this evopolctl "
-            f"simulates version {MODEL_VERSION} (docs/coman-model.md, 'Model versions'), so its rollouts would not "
+            f"simulates version {today} (docs/coman-model.md, 'Model versions'), so its rollouts would not "
             "continue the same robot; start a new run with `evopolctl learn`")
     experiment_of(run)
     source = run.config.get("source")

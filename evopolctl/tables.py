@@ -24,6 +24,12 @@ M = TypeVar("M", bound=BaseModel)
 PARAMS_CONFIG = ConfigDict(extra="forbid", frozen=True, strict=True, allow_inf_nan=False)
 
 
+class StrictParams(BaseModel):
+    """A parameter table with :data:`PARAMS_CONFIG`."""
+
+    model_config = PARAMS_CONFIG
+
+
 def read_toml(path: str | Path) -> dict[str, Any]:
     """Parse a TOML file; an unreadable file or bad syntax is a :class:`ConfigError`."""
     p = Path(path)

@@ -58,7 +58,7 @@ def run(
         np.savez_compressed(fh, **outcome.traces)
     err.print(f"wrote {out_path}", highlight=False)
     _print({"out": str(out_path), **{k: outcome.metrics[k] for k in RUN_KEYS}}, json_out)
-    if outcome.fell:
+    if outcome.metrics.get("fell"):
         raise typer.Exit(1)
 
 

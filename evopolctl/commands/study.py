@@ -20,7 +20,8 @@ def study(
     """A study's result per point: saving vs the initial gait and vs the same robot's best constant
     height (three energy metrics), spring deflection and energy, the learned CoM's dominant
     frequencies against the robot's modes (docs/study.md). Without NAME: the store's studies."""
-    from evopolctl.study import GIVES_WAY, list_studies, study_rows, summarize_study
+    from evopolctl.study import list_studies, summarize_study
+    from evopolctl.study_table import GIVES_WAY, study_rows
 
     with RolloutStore(db, create=False) as store:
         if name is None:

@@ -62,6 +62,13 @@ def trace_figure(path: Path, traces: dict[str, np.ndarray], title: str) -> Path 
     return figures.save_figure(fig, path)
 
 
+def generic_section(store: RolloutStore, run: RunInfo, experiment, out: Path, summary: dict) -> tuple[list, dict, str]:
+    """The report of a task kind without one of its own (python, gymnasium):
+    :func:`generic_report`."""
+    entries, summary = generic_report(store, run, out, summary)
+    return entries, summary, ""
+
+
 def generic_report(store: RolloutStore, run: RunInfo, out: Path, summary: dict) -> tuple[list[tuple[str, str]], dict]:
     """Draw the generic figures of ``run`` into ``out``; (index entries, summary with the
     task's source, the best rollout's metrics and the count of rollouts its code failed)."""

@@ -21,7 +21,8 @@ from matplotlib.ticker import NullLocator  # noqa: E402
 from evopolctl.report.figures import COLOURS, save_figure  # noqa: E402
 from evopolctl.spectrum import spectrum  # noqa: E402
 from evopolctl.store.store import RolloutStore  # noqa: E402
-from evopolctl.study import LEARNED, LIGHT_DAMPING, com_signals, summarize_study  # noqa: E402
+from evopolctl.study import summarize_study  # noqa: E402
+from evopolctl.walking_study import LEARNED, LIGHT_DAMPING, com_signals  # noqa: E402
 
 #: The panels of the savings figure: (key in a variant's summary, metric or None, title).
 SAVINGS = (("saving_vs_initial", None, "vs the initial gait (reward's metric)"),

@@ -18,6 +18,7 @@ import numpy as np
 from evopolctl.groups import DEFAULT_VARIANTS, group_runs, headline_text, reward_matrix, summarize
 from evopolctl.headline import headline_of
 from evopolctl.jsondoc import dumps
+from evopolctl.kinds import kind_of, resolve
 from evopolctl.runs import experiment_of
 from evopolctl.report import figures
 from evopolctl.report.stamp import stamp_of, write_stamp
@@ -25,11 +26,6 @@ from evopolctl.store.domain import RunInfo
 from evopolctl.store.store import RolloutStore
 from evopolctl.tasks import make_task
 from evopolctl.tasks.obstacles import ObstacleTask
-
-PAPER_FIGURES = {"function": ("Fig. 3", "Fig. 4"), "obstacles": ("Fig. 5", "Fig. 6")}
-#: Tasks with figures of their own; any other (python, gymnasium) gets the generic figures.
-BUILT_IN = ("function", "obstacles", "walking")
-
 
 def run_summary(run: RunInfo, rollouts: list) -> dict:
     """What every report's summary.json says of the run; ``rollouts`` are its told ones. It
@@ -65,19 +61,20 @@ def build_report(store: RolloutStore, run: RunInfo, out: Path, runs: list[RunInf
 
 
 def _draw(store: RolloutStore, run: RunInfo, out: Path) -> dict:
+    """The report its task kind draws (:attr:`~evopolctl.kinds.base.TaskKind.report`)."""
     experiment = experiment_of(run)
-    if run.task == "walking":
-        return _walking(store, run, experiment, out)
-    if run.task not in BUILT_IN:
-        from evopolctl.report.generic import generic_report
+    section = resolve(kind_of(run.task).report)
+    entries, summary, sections = section(store, run, experiment, out,
+                                         run_summary(run, store.rollouts(run.run_id, told=True)))
+    return _finish(out, run, summary, entries, sections)
 
-        entries, summary = generic_report(store, run, out, run_summary(run, store.rollouts(run.run_id, told=True)))
-        return _finish(out, run, summary, entries)
+
+def paper_section(store: RolloutStore, run: RunInfo, experiment, out: Path, summary: dict) -> tuple[list, dict, str]:
+    """The report of experiments 1 and 2: the paper's rollouts and convergence figures."""
     task = make_task(experiment)
     rollouts = store.rollouts(run.run_id, told=True)
-    fig_rollouts, fig_convergence = PAPER_FIGURES.get(run.task, ("", ""))
+    fig_rollouts, fig_convergence = kind_of(run.task).paper_figures
     entries: list[tuple[str, str]] = []
-    summary = run_summary(run, rollouts)
     entries.append(figures.rewards_png(out, run, rollouts, f"run {run.run_id}"))
     obstacle_task = task if isinstance(task, ObstacleTask) else None
 
@@ -86,7 +83,7 @@ def _draw(store: RolloutStore, run: RunInfo, out: Path) -> dict:
         runs = group_runs(store, group)
         doc = summarize(store, group)
         summary["comparison"] = {v: {k: e[k] for k in e if k not in ("mean", "std")} for v, e in doc["variants"].items()}
-        # A sweep's rollouts are not a learning curve: only learners are drawn.
+        # The constant baseline's rollouts are not a learning curve: only learners are drawn.
         curves = {v: (np.asarray(e["mean"]), np.asarray(e["std"])) for v, e in doc["variants"].items() if v != "sweep"}
         knots = figures.knot_texts(runs)
         figures.convergence_figure(out / "convergence.png", curves,
@@ -101,8 +98,7 @@ def _draw(store: RolloutStore, run: RunInfo, out: Path) -> dict:
     else:
         figures.rollouts_figure(out / "rollouts.png", [(f"run {run.run_id}: all rollouts", rollouts)], obstacle_task)
     entries.insert(0, ("rollouts.png", f"{fig_rollouts}: all rollouts, the best in red"))
-
-    return _finish(out, run, summary, entries)
+    return entries, summary, ""
 
 
 def _finish(out: Path, run: RunInfo, summary: dict, entries: list[tuple[str, str]], sections: str = "") -> dict:
@@ -185,34 +181,6 @@ def headline_rows(summary: dict) -> list[tuple[str, str]]:
         gain = comparison["evolving"]["final_mean"] - comparison["fixed"]["final_mean"]
         rows.append(("evolving vs the fixed baseline", f"{gain:+.4g} final reward ({'better' if gain > 0 else 'not better'})"))
     return rows
-
-
-def _walking(store: RolloutStore, run: RunInfo, experiment, out: Path) -> dict:
-    """The walking report (:mod:`evopolctl.report.walking`): energy, CoM, ZMP, springs, spectrum, video."""
-    from evopolctl.report.walking import walking_report
-
-    rollouts = store.rollouts(run.run_id, told=True)
-    summary = run_summary(run, rollouts)
-    drawn = figures.rewards_png(out, run, rollouts, f"run {run.run_id}")
-    entries, walking = walking_report(store, run, experiment.task, out)
-    entries.append(drawn)
-    summary.update(walking)
-    summary["n_falls"] = sum(bool(r.metrics.get("fell")) for r in rollouts)
-    study = run.config.get("study")
-    if not study:
-        return _finish(out, run, summary, entries)
-    from evopolctl.report.study import study_report
-    from evopolctl.study import study_rows
-
-    drawn, doc = study_report(store, study, out, experiment.task.deflection_limit_deg)
-    (out / "study.json").write_text(dumps(doc, indent=2) + "\n")
-    entries += [*drawn, ("study.json", f"Study {study}: the summary of every point (evopolctl study --json)")]
-    summary["study"] = study
-    rows = study_rows(doc)
-    columns = list(dict.fromkeys(k for row in rows for k in row))
-    section = (f"<h2>Study {html.escape(study)}: this run is one of its points</h2>"
-               + html_table(columns, [[row.get(c, "") for c in columns] for row in rows]))
-    return _finish(out, run, summary, entries, section)
 
 
 def html_table(header: list[str] | None, rows: list[list[str]]) -> str:

@@ -9,6 +9,7 @@ comparison group, or else sweep runs of the same experiment.
 
 from __future__ import annotations
 
+import html
 from pathlib import Path
 
 import matplotlib
@@ -23,7 +24,8 @@ from evopolctl.coman import GEOMETRY, JOINT_NAMES, SAGITTAL_JOINTS, SEA_JOINTS  
 from evopolctl.groups import energy_summary, group_runs  # noqa: E402
 from evopolctl.config import WalkingTaskParams  # noqa: E402
 from evopolctl.policy import SplinePolicy  # noqa: E402
-from evopolctl.report.figures import COLOURS, save_figure, written  # noqa: E402
+from evopolctl.jsondoc import dumps  # noqa: E402
+from evopolctl.report.figures import COLOURS, rewards_png, save_figure, written  # noqa: E402
 from evopolctl.runs import on_this_model  # noqa: E402
 from evopolctl.spectrum import spectrum  # noqa: E402
 from evopolctl.store.domain import Rollout, RolloutStatus, RunInfo, RunStatus  # noqa: E402
@@ -426,3 +428,30 @@ def walking_report(store: RolloutStore, run: RunInfo, params: WalkingTaskParams,
         summary["video"] = message or str(gif.name)
     return entries, summary
 
+
+def walking_section(store: RolloutStore, run: RunInfo, experiment, out: Path, summary: dict) -> tuple[list, dict, str]:
+    """The walking report (the walking kind's :attr:`~evopolctl.kinds.base.TaskKind.report`):
+    energy, CoM, ZMP, springs, spectrum, video; with the study's table and figures when the run
+    is a study's point."""
+    from evopolctl.report.study import study_report
+    from evopolctl.report.summary import html_table
+    from evopolctl.study_table import study_rows
+
+    rollouts = store.rollouts(run.run_id, told=True)
+    drawn = rewards_png(out, run, rollouts, f"run {run.run_id}")
+    entries, walking = walking_report(store, run, experiment.task, out)
+    entries.append(drawn)
+    summary.update(walking)
+    summary["n_falls"] = sum(bool(r.metrics.get("fell")) for r in rollouts)
+    study = run.config.get("study")
+    if not study:
+        return entries, summary, ""
+    drawn, doc = study_report(store, study, out, experiment.task.deflection_limit_deg)
+    (out / "study.json").write_text(dumps(doc, indent=2) + "\n")
+    entries += [*drawn, ("study.json", f"Study {study}: the summary of every point (evopolctl study --json)")]
+    summary["study"] = study
+    rows = study_rows(doc)
+    columns = list(dict.fromkeys(k for row in rows for k in row))
+    section = (f"<h2>Study {html.escape(study)}: this run is one of its points</h2>"
+               + html_table(columns, [[row.get(c, "") for c in columns] for row in rows]))
+    return entries, summary, section

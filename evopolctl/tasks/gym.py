@@ -122,3 +122,17 @@ class GymnasiumEpisodes:
                    "seed": seed, "time_unit": "s" if self.dt else "step"}
         return Outcome(reward=reward_of_return(episode_return, self.target, self.scale, self.floor),
                        metrics=metrics, traces=traces)
+
+
+def build_gymnasium_task(params: GymnasiumTaskParams):
+    """The :class:`~evopolctl.tasks.user.UserTask` of a gymnasium table: its environment made
+    under the task's timeout, its source the environment's entry point."""
+    from evopolctl.tasks.user import TaskExited, TaskSource, TaskTimedOut, UserTask, distribution_of, user_code
+
+    try:
+        with user_code("gymnasium.make", params.timeout):
+            episodes = GymnasiumEpisodes(params)
+    except (TaskTimedOut, TaskExited, SystemExit) as exc:  # what GymnasiumEpisodes' own checks let through
+        raise GymEnvError(f"task.env {params.env!r}: cannot make it: {type(exc).__name__}: {exc}") from None
+    entry = episodes.env.spec.entry_point if isinstance(episodes.env.spec.entry_point, str) else "gymnasium"
+    return UserTask(episodes, TaskSource(episodes.name, params.env, *distribution_of(entry)), params)

@@ -35,6 +35,7 @@ import numpy as np
 
 from evopolctl.config import PythonTaskParams, UserTaskParams
 from evopolctl.errors import BadInput, ResumeRefused, RolloutAborted
+from evopolctl.kinds import kind_of
 from evopolctl.execution import Outcome, RolloutStatus
 from evopolctl.policy import SplinePolicy
 
@@ -413,8 +414,9 @@ class FailureBudget:
 
 def failure_budget(params: Any, stored: Callable[[], Iterable]) -> FailureBudget:
     """The budget of a run of ``params`` (the experiment's task table); ``stored`` lists the
-    run's told rollouts, read only for a task that has a budget."""
-    if isinstance(params, UserTaskParams):
+    run's told rollouts, read only for a task that has a budget: a kind whose failed rollouts
+    are its code's (:attr:`~evopolctl.kinds.base.TaskKind.counts_failures`)."""
+    if kind_of(params.kind).counts_failures:
         return FailureBudget(params.max_failures, stored())
     return FailureBudget(None)
 

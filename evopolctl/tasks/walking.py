@@ -157,15 +157,15 @@ class WalkingTask:
             return self._failure(result.reason or result.status.value, metrics=metrics, traces=traces)
         if m["max_deflection_deg"] >= p.deflection_limit_deg:
             return self._failure(f"spring deflection {m['max_deflection_deg']:.2f} deg reached the "
-                                 f"{p.deflection_limit_deg:g} deg limit", energy=energy, metrics=metrics, traces=traces)
+                                 f"{p.deflection_limit_deg:g} deg limit", metrics=metrics, traces=traces)
         inside = m["zmp_inside_fraction" if p.zmp_polygon == "planned" else "zmp_inside_fraction_measured_feet"]
         if inside < p.zmp_inside_min:
             return self._failure(f"measured ZMP inside the support polygon ({p.zmp_polygon} feet) for "
                                  f"{100 * inside:.2f} % of the supported samples "
                                  f"(at least {100 * p.zmp_inside_min:g} % required)",
-                                 energy=energy, metrics=metrics, traces=traces)
+                                 metrics=metrics, traces=traces)
         metrics["energy_ratio"] = energy / p.normalisation
-        return Outcome(reward=self.reward(energy), status=RolloutStatus.OK, energy=energy, metrics=metrics, traces=traces,
+        return Outcome(reward=self.reward(energy), status=RolloutStatus.OK, metrics=metrics, traces=traces,
                        executor=self.executor.name)
 
 

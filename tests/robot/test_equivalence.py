@@ -61,7 +61,7 @@ def test_a_fall_on_the_robot_side_is_a_failed_outcome_as_in_simulation(short_pat
     with BridgeServer(MujocoPlant(params), SECRET, BridgeConfig(port=0, realtime=False, **FAST)) as server:
         out = robot_executor(server, sim_params=params).run(short_pattern)
     direct = MujocoExecutor(params).run(short_pattern)
-    assert direct.fell and out.fell and out.reason.startswith("fell")
+    assert direct.metrics["fell"] and out.metrics["fell"] and out.reason.startswith("fell")
     assert_same_outcome(out, direct)
     assert out.metrics["energy_per_cycle"] is None
 
@@ -96,7 +96,7 @@ def test_the_walking_task_gets_the_same_rewards_and_energies_through_the_emulato
     for knots in ([0.5, 0.5, 0.5, 0.5, 0.5], [0.3, 0.7, 0.4, 0.6, 0.3]):
         policy = (SplinePolicy(np.array(knots), cyclic=True),)
         a, b = sim.evaluate(policy), robot.evaluate(policy)
-        assert (b.status, b.reward, b.energy) == (a.status, a.reward, a.energy) and b.executor == f"robot {server.address}"
+        assert (b.status, b.reward, b.metrics["energy_per_cycle"]) == (a.status, a.reward, a.metrics["energy_per_cycle"]) and b.executor == f"robot {server.address}"
         assert set(b.traces) == set(a.traces)
         for name, want in a.traces.items():
             np.testing.assert_allclose(b.traces[name], want, rtol=0, atol=1e-6, equal_nan=True, err_msg=name)

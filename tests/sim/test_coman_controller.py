@@ -127,7 +127,7 @@ def test_the_zmp_rule_on_the_measured_feet_passes_a_compliant_walk_whose_feet_la
     planned, measured = judged["planned"], judged["measured"]
     assert planned.status is RolloutStatus.FAILED and "(planned feet)" in planned.reason
     assert planned.metrics["zmp_inside_fraction"] < 0.98 <= planned.metrics["zmp_inside_fraction_measured_feet"]
-    assert measured.status is RolloutStatus.OK and measured.energy > 0
+    assert measured.status is RolloutStatus.OK and measured.metrics["energy_per_cycle"] > 0
 
 
 @pytest.mark.slow

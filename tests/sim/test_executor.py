@@ -94,7 +94,7 @@ def test_static_spring_deflection_under_a_known_load_is_tau_over_k(short_pattern
 def test_position_pd_alone_falls_and_the_rollout_ends_failed_with_the_reason(short_pattern):
     ex = MujocoExecutor(SimParams(spring_feedforward=False, torque_feedforward=False, check_interval=0.25))
     out = ex.run(short_pattern)
-    assert out.status is RolloutStatus.FAILED and out.fell
+    assert out.status is RolloutStatus.FAILED and out.metrics["fell"]
     assert out.reason.startswith("fell")
     assert out.metrics["energy_per_cycle"] is None
     assert out.traces["t"].shape[0] < short_pattern.n  # ended early
@@ -104,7 +104,7 @@ def test_position_pd_alone_falls_and_the_rollout_ends_failed_with_the_reason(sho
 def test_half_millisecond_step_walks_the_short_gait_like_one_millisecond(short_pattern):
     a = MujocoExecutor(SimParams(timestep=0.001)).run(short_pattern)
     b = MujocoExecutor(SimParams(timestep=0.0005)).run(short_pattern)
-    assert not a.fell and not b.fell
+    assert not a.metrics["fell"] and not b.metrics["fell"]
     assert b.traces["t"].shape == a.traces["t"].shape
     assert b.metrics["energy_per_cycle"] == pytest.approx(a.metrics["energy_per_cycle"], rel=0.05)
 

@@ -26,9 +26,9 @@ def test_initial_policy_is_the_constant_nominal_height(task, short_params):
 def test_nominal_rollout_walks_and_its_reward_is_exp_of_minus_k_e(nominal, short_params):
     _, result, outcome = nominal
     assert outcome.status == "ok" and outcome.reason is None
-    assert outcome.energy == pytest.approx(result.metrics["energy_per_cycle"])
-    assert 5.0 < outcome.energy < 40.0
-    assert outcome.reward == pytest.approx(math.exp(-short_params.k * outcome.energy / short_params.normalisation))
+    assert outcome.metrics["energy_per_cycle"] == pytest.approx(result.metrics["energy_per_cycle"])
+    assert 5.0 < outcome.metrics["energy_per_cycle"] < 40.0
+    assert outcome.reward == pytest.approx(math.exp(-short_params.k * outcome.metrics["energy_per_cycle"] / short_params.normalisation))
     assert outcome.executor == "mujoco"
 
 
@@ -42,7 +42,7 @@ def test_stored_traces_are_downsampled_and_the_cumulative_energy_adds_up_to_the_
     assert tr["com"].dtype == np.float32 and tr["contact"].dtype == bool
     cols = [JOINT_NAMES.index(j) for j in SAGITTAL_JOINTS]
     total = tr["energy_cumulative"][-1, cols].sum() / short_params.gait.n_cycles
-    assert total == pytest.approx(outcome.energy, rel=1e-5)  # the no-regeneration total, booked per drive
+    assert total == pytest.approx(outcome.metrics["energy_per_cycle"], rel=1e-5)  # the no-regeneration total, booked per drive
 
 
 def test_cumulative_energy_books_only_the_window_and_drops_regeneration():
@@ -65,7 +65,7 @@ def test_an_unplannable_policy_is_a_failed_rollout_with_the_failure_reward(task,
     assert outcome.status == "failed"
     assert outcome.reason.startswith("gait:")
     assert outcome.reward == short_params.failure_reward > 0.0
-    assert outcome.energy is None
+    assert outcome.metrics["energy_per_cycle"] is None
 
 
 @pytest.mark.parametrize("change, status, words", [

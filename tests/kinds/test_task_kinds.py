@@ -1,0 +1,72 @@
+"""A task kind describes itself (evopolctl.kinds): a new kind is one module, and learn, resume,
+compare, runs list, runs show and report take it from there."""
+
+import json
+import os
+import sqlite3
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from evopolctl.config import MIN_KNOTS, validate_experiment
+from evopolctl.errors import ConfigError
+from evopolctl.kinds import kind_of, kinds
+
+HERE = Path(__file__).resolve().parent
+
+#: The CLI with the tiny kind's module imported first, as a plugin would be.
+CLI = "import sys, tiny_kind, evopolctl.cli; evopolctl.cli.main(sys.argv[1:])"
+
+
+def tiny_cli(*args: str, check: int = 0) -> subprocess.CompletedProcess:
+    proc = subprocess.run([sys.executable, "-c", CLI, *args], capture_output=True, text=True, timeout=300,
+                          env={**os.environ, "PYTHONPATH": str(HERE)})
+    assert proc.returncode == check, f"exit {proc.returncode}\n{proc.stdout}\n{proc.stderr}"
+    return proc
+
+
+def test_every_built_in_kind_says_what_the_rest_of_evopolctl_asks_of_it():
+    names = [k.name for k in kinds()]
+    assert names[:5] == ["function", "obstacles", "walking", "python", "gymnasium"]
+    assert kind_of("walking").min_knots == MIN_KNOTS[True] == 3
+    assert kind_of("function").min_knots == 2 and kind_of("python").min_knots is None
+    assert kind_of("walking").figure.label() == "energy (J per cycle)" and kind_of("python").figure is None
+    assert kind_of("walking").model_version is not None and kind_of("obstacles").model_version is None
+    assert [k.name for k in kinds() if k.counts_failures] == ["python", "gymnasium"]
+    # the knot minimum of validation is the kind's
+    with pytest.raises(ConfigError, match="knots_from = 2: the walking task's policy is cyclic and needs at least 3"):
+        validate_experiment({"task": {"kind": "walking"}, "schedule": {"knots_from": 2}})
+
+
+@pytest.mark.slow
+def test_a_new_task_kind_is_one_module_that_learns_compares_lists_and_reports(tmp_path):
+    db = f"sqlite:///{tmp_path / 'tiny.db'}"
+    exp = tmp_path / "tiny.toml"
+    exp.write_text('[learner]\nn_iter = 12\n[schedule]\nknots_from = 3\nknots_to = 5\n[task]\nkind = "tiny"\nlevel = 0.25\n')
+    tiny_cli("learn", str(exp), "--db", db, "--seed", "3", "--rollouts", "6")
+    tiny_cli("resume", "1", "--db", db)
+    listed = json.loads(tiny_cli("runs", "list", "--db", db, "--json").stdout)
+    (run,) = listed
+    assert (run["task"], run["status"], run["headline"], run["headline_unit"]) == ("tiny", "finished", "gap", "m")
+    with sqlite3.connect(tmp_path / "tiny.db") as con:  # the kind's model version, stored with the run
+        assert json.loads(con.execute("SELECT config FROM runs").fetchone()[0])["model"] == 7
+    rollouts = json.loads(tiny_cli("rollouts", "list", "1", "--db", db, "--json").stdout)
+    assert len(rollouts) == 13 and all(r["energy"] == pytest.approx(2 * r["metrics"]["gap"]) for r in rollouts
+                                       if r["status"] == "ok")  # its energy_metric fills the column
+    out = tmp_path / "report"
+    tiny_cli("report", "1", "--db", db, "--out", str(out))
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["headline"] == "gap" and summary["least_gap"] == pytest.approx(run["headline_value"])
+    assert (out / "gaps.txt").read_text().count("\n") == 13 and "<p>tiny</p>" in (out / "index.html").read_text()
+    tiny_cli("compare", str(exp), "--db", db, "--seeds", "2", "--group", "tinies")
+    assert {r["group"] for r in json.loads(tiny_cli("runs", "list", "--db", db, "--json").stdout)} == {None, "tinies"}
+    # its policy is cyclic: two knots are refused before a run exists, naming the field
+    exp.write_text(exp.read_text().replace("knots_from = 3", "knots_from = 2"))
+    refused = tiny_cli("learn", str(exp), "--db", db, check=2)
+    assert "schedule.knots_from = 2: the tiny task's policy is cyclic and needs at least 3 knots" in refused.stderr
+    # and evopolctl without the module names the kinds it has
+    plain = subprocess.run([sys.executable, "-m", "evopolctl.cli", "learn", str(exp), "--db", db],
+                           capture_output=True, text=True, timeout=300)
+    assert plain.returncode == 2 and "'function', 'obstacles', 'walking', 'python', 'gymnasium'" in plain.stderr
