@@ -34,7 +34,7 @@ from pathlib import Path
 
 import sqlalchemy as sa
 
-from evopolctl.compare import run_comparison
+from evopolctl.comparison import run_comparison
 from evopolctl.config import load_experiment
 from evopolctl.loop import learn, start_run
 from evopolctl.store.store import RolloutStore

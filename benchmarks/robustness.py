@@ -18,7 +18,7 @@ import numpy as np
 from bench_learning import merge_results
 from study_points import label, learned_points, study_parser
 
-from evopolctl.compare import parse_sweep_param
+from evopolctl.comparison import parse_swept_setting
 from evopolctl.runs import experiment_of, with_overrides
 from evopolctl.policy import SplinePolicy
 from evopolctl.store import RolloutStore
@@ -33,7 +33,7 @@ def main() -> None:
     with RolloutStore(args.db, create=False) as store:
         for point, seeds in learned_points(store, args.study, args.variant):
             experiment = experiment_of(store.get_run(seeds[0]["run"]))
-            path, values = parse_sweep_param(args.perturb, experiment)
+            path, values = parse_swept_setting(args.perturb, experiment)
             gaits = [("initial", seeds[0]["run"], 0)] + [(f"seed {s['seed']}", s["run"], s["best_rollout"]) for s in seeds]
             gaits = [(name, np.asarray(store.rollout(run, index).knots)) for name, run, index in gaits]
             for value in values:

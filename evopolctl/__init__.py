@@ -11,8 +11,6 @@ Its names are imported on first use, so ``import evopolctl`` (and the CLI's star
 from __future__ import annotations
 
 import importlib
-import sys
-import types
 from typing import Any
 
 __version__ = "0.1.0"
@@ -23,6 +21,7 @@ _LAZY = {
     "resume": "evopolctl.api",
     "open_store": "evopolctl.api",
     "search_runs": "evopolctl.api",
+    "compare": "evopolctl.api",
     "Outcome": "evopolctl.execution",
     "RolloutStatus": "evopolctl.execution",
     "Task": "evopolctl.tasks.base",
@@ -30,7 +29,7 @@ _LAZY = {
     "BadInput": "evopolctl.errors",
 }
 
-__all__ = sorted([*_LAZY, "compare"])
+__all__ = sorted(_LAZY)
 
 
 def __getattr__(name: str) -> Any:
@@ -43,21 +42,3 @@ def __getattr__(name: str) -> Any:
 
 def __dir__() -> list[str]:
     return sorted([*globals(), *_LAZY])
-
-
-class _Package(types.ModuleType):
-    """``evopolctl.compare`` is the API's function although a module of that name exists: the
-    import system sets the module on the package when it loads it, which would hide the function.
-    Code that wants the module imports from it (``from evopolctl.compare import ...``, which reads
-    ``sys.modules``), never ``from evopolctl import compare``."""
-
-    @property
-    def compare(self) -> Any:
-        return importlib.import_module("evopolctl.api").compare
-
-    @compare.setter
-    def compare(self, module: Any) -> None:
-        pass  # the submodule, set by the import system: the function stays
-
-
-sys.modules[__name__].__class__ = _Package

@@ -21,7 +21,7 @@ from pathlib import Path
 from typing import Any, Callable, Iterator
 
 from evopolctl import loop, runs
-from evopolctl.compare import SweepParam, run_comparison
+from evopolctl.comparison import SweptSetting, run_comparison
 from evopolctl.groups import DEFAULT_VARIANTS
 from evopolctl.config import Experiment, PythonTaskParams, load_experiment, validate_experiment
 from evopolctl.errors import BadInput, ResumeRefused
@@ -285,13 +285,13 @@ def resume(run: int | str | RunInfo, task: Any | None = None, *, db: StoreLike =
 
 def compare(experiment: ExperimentLike, task: Any | None = None, *, db: StoreLike = None, seeds: int = 20,
             seed_base: int = 0, variants: tuple[str, ...] = DEFAULT_VARIANTS, sweep_points: int = loop.SWEEP_POINTS,
-            group: str | None = None, sweep_params: list[SweepParam] | None = None, workers: int = 1,
+            group: str | None = None, sweep_params: list[SweptSetting] | None = None, workers: int = 1,
             backend: Backend = Backend.LOCAL, address: str | None = None,
             on_rollout: Callable[[str, int, loop.RolloutEvent | None], None] | None = None,
             on_plan: Callable[[int], None] | None = None) -> dict:
     """Fixed vs evolving (and ``cma``, ``sweep``) over seeds, as ``evopolctl compare`` does
     (which calls it); returns the comparison's summary (:func:`evopolctl.groups.summarize`),
-    or with ``sweep_params`` (:func:`evopolctl.compare.parse_sweep_param`) the study's
+    or with ``sweep_params`` (:func:`evopolctl.comparison.parse_swept_setting`) the study's
     (:func:`evopolctl.study.summarize_study`). With ``workers`` each run is learned by a worker
     process that imports the task itself; ``on_plan(n)`` is told how many rollouts it will run."""
     exp, source = as_experiment(experiment)
@@ -303,7 +303,7 @@ def compare(experiment: ExperimentLike, task: Any | None = None, *, db: StoreLik
         return run_comparison(store, exp, seeds=seeds, seed_base=seed_base, source=source, group=group,
                               on_rollout=on_rollout, workers=workers, backend=backend, address=address,
                               variants=tuple(variants), sweep_points=sweep_points, task=built,
-                              sweep_params=sweep_params, on_plan=on_plan)
+                              swept=sweep_params, on_plan=on_plan)
 
 
 def search_runs(where: str | None = None, *, db: StoreLike = None, sort: str | None = None,

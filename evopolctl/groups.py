@@ -1,6 +1,6 @@
 """A comparison group's runs and what they found, read from the store (no learning here).
 
-:mod:`evopolctl.compare` makes a group's runs; this module, the reports and
+:mod:`evopolctl.comparison` makes a group's runs; this module, the reports and
 :mod:`evopolctl.study` read them: by variant (:func:`group_runs`, through the store's indexed
 ``group_name`` column), their rewards (:func:`reward_matrix`, :func:`summarize`) and, for
 walking, their energies (:func:`energy_summary`).

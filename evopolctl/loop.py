@@ -99,7 +99,7 @@ def make_learner(variant: str | None, experiment: Experiment, task: Task, seed: 
 
 
 @dataclass(frozen=True)
-class Standing:
+class StoredProgress:
     """Where a run stands in the store: all a learner is rebuilt from (:func:`learner_at`),
     read by the process that holds the run and shipped to whichever worker learns it, so
     workers never open the store."""
@@ -110,16 +110,16 @@ class Standing:
     told: tuple[Rollout, ...] = ()   # a learner that replays: the stored told rollouts
 
 
-def standing(store: RolloutStore, run: RunInfo) -> Standing:
+def stored_progress(store: RolloutStore, run: RunInfo) -> StoredProgress:
     """What :func:`learner_at` needs of ``run``, read from the store."""
     n_rollouts = store.get_run(run.run_id).n_rollouts
     state = store.latest_state(run.run_id)
     if learner_class(run.config.get("variant")).capabilities & Capability.RESTORES:
-        return Standing(run, n_rollouts, state)
-    return Standing(run, n_rollouts, state, tuple(store.rollouts(run.run_id, told=True)))
+        return StoredProgress(run, n_rollouts, state)
+    return StoredProgress(run, n_rollouts, state, tuple(store.rollouts(run.run_id, told=True)))
 
 
-def learner_at(where: Standing, experiment: Experiment, task: Task) -> Learner:
+def learner_at(where: StoredProgress, experiment: Experiment, task: Task) -> Learner:
     """The learner of a run where its last stored rollout left it.
 
     A learner that restores (:attr:`~evopolctl.learners.base.Capability.RESTORES`: PoWER) is
@@ -448,7 +448,7 @@ def learn(store: RolloutStore, run: RunInfo, *, experiment: Experiment | None = 
     task = task or make_task(experiment)
     evaluate_batch = evaluator or (lambda batch: evaluate_serially(task, batch, run.seed))
     with HeldRun(store, run) as held:
-        where = standing(store, run)
+        where = stored_progress(store, run)
         learner = learner_at(where, experiment, task)
         for step in learning_steps(learner, experiment, evaluate_batch, where.next_index, max_rollouts):
             held.commit(step, on_rollout)

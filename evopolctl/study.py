@@ -2,7 +2,7 @@
 
 A study's runs are ordinary comparison runs; each records the study's name (``study``) and the
 settings of its point (``overrides``) in its config, and belongs to the point's comparison
-group (:func:`evopolctl.compare.point_group`).
+group (:func:`evopolctl.comparison.point_group`).
 
 :func:`summarize_study` gives each point's numbers as its task kind computes them
 (:attr:`~evopolctl.kinds.base.TaskKind.study`; walking: :mod:`evopolctl.walking_study`, whether
@@ -23,7 +23,7 @@ from evopolctl.store.store import RolloutStore
 
 def study_names(store: RolloutStore) -> list[str]:
     """The studies of the store, in the order their first runs were created (read from the
-    runs of the groups that can be a study's point: :func:`~evopolctl.compare.point_group`)."""
+    runs of the groups that can be a study's point: :func:`~evopolctl.comparison.point_group`)."""
     return list(dict.fromkeys(run.config["study"] for group in store.groups() if ":" in group
                               for run in store.list_runs(group=group)[:1] if run.config.get("study")))
 

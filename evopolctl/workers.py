@@ -41,8 +41,8 @@ import numpy as np
 from evopolctl.config import Experiment
 from evopolctl.errors import BadInput, EvopolError
 from evopolctl.learners.base import Candidate
-from evopolctl.loop import (HeldRun, RolloutEvent, RunStopped, Standing, Step, evaluate, evaluate_serially,
-                            learner_at, learning_steps, standing)
+from evopolctl.loop import (HeldRun, RolloutEvent, RunStopped, StoredProgress, Step, evaluate, evaluate_serially,
+                            learner_at, learning_steps, stored_progress)
 from evopolctl.policy import SplinePolicy
 from evopolctl.pool import Event, Pool
 from evopolctl.runs import experiment_of
@@ -93,7 +93,7 @@ def _evaluate_job(params: np.ndarray, cyclic: bool, seed: int) -> Iterator[tuple
     yield evaluate(_TASK, tuple(SplinePolicy(row, cyclic) for row in params), seed)
 
 
-def _learn_job(where: Standing) -> Iterator[Step]:
+def _learn_job(where: StoredProgress) -> Iterator[Step]:
     """Learn a run from where it stands to its end, one step per rollout; returns whether the
     learner is done."""
     experiment = experiment_of(where.run)
@@ -386,7 +386,7 @@ def learn_runs(store: RolloutStore, runs: list[RunInfo], pool: Pool,
         while queue and pool.idle():
             run = queue.popleft()
             held[run.run_id] = HeldRun(store, run)
-            pool.submit(run.run_id, _learn_job, standing(store, run))
+            pool.submit(run.run_id, _learn_job, stored_progress(store, run))
 
     def take(event: Event) -> None:
         run = held[event.key]

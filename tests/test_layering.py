@@ -98,3 +98,22 @@ def test_no_import_circles_in_the_package():
 
 def test_the_circle_finder_finds_a_circle_through_a_lazy_import():
     assert _circles({"a": {"b"}, "b": {"c"}, "c": {"a"}, "d": {"a"}}) == [["a", "b", "c"]]
+
+
+def test_each_public_class_name_means_one_thing():
+    """No two modules define a public class of the same name (two ``Standing`` classes and two
+    ``Fault`` classes were one word for two things)."""
+    where: dict[str, list[str]] = {}
+    for path in PACKAGE.rglob("*.py"):
+        if "migrations" not in path.parts:
+            for node in ast.parse(path.read_text()).body:
+                if isinstance(node, ast.ClassDef) and not node.name.startswith("_"):
+                    where.setdefault(node.name, []).append(_module(path))
+    assert {name: modules for name, modules in where.items() if len(modules) > 1} == {}
+
+
+def test_evopolctl_compare_is_the_api_function_whatever_was_imported():
+    code = ("import evopolctl, evopolctl.comparison, evopolctl.api; from evopolctl import compare; "
+            "print(evopolctl.compare is evopolctl.api.compare is compare, hasattr(evopolctl, '_Package'))")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
+    assert out.split() == ["True", "False"]

@@ -18,7 +18,7 @@ from evopolctl.commands.common import (DbOpt, JsonOpt, err, print_json, resume_h
                                        with_db)
 from evopolctl.commands.completion import complete_group, complete_run
 from evopolctl.commands.progress import Pause, clock, every_s, progress
-from evopolctl.compare import default_group, parse_sweep_param, study_points
+from evopolctl.comparison import default_group, parse_swept_setting, study_points
 from evopolctl.groups import DEFAULT_VARIANTS, VARIANTS, headline_text
 from evopolctl.config import MAX_SEED, MAX_SEEDS, MAX_SWEEP_POINTS, load_experiment
 from evopolctl.errors import BadInput, Terminated, interrupt_exit_code
@@ -204,7 +204,7 @@ def compare(
     """Fixed (knots_to knots) vs the file's evolving schedule over many seeds (the paper's Fig. 4, 6), and baselines; with --sweep-param, a study over settings."""
     experiment = load_experiment(file)
     every_s()  # before any run exists
-    swept = [parse_sweep_param(text, experiment) for text in sweep_param or []]
+    swept = [parse_swept_setting(text, experiment) for text in sweep_param or []]
     chosen = tuple(v.strip() for v in variants.split(",") if v.strip())
     unknown = sorted(set(chosen) - set(VARIANTS))
     if unknown or not chosen:

@@ -294,7 +294,7 @@ def channels(cm: ComanModel, qpos: np.ndarray, sensordata: np.ndarray) -> dict[s
 
 
 @dataclass(frozen=True)
-class Drive:
+class Actuation:
     """How the selected controller drives a planned motion (:func:`prepare`).
 
     Attributes
@@ -315,8 +315,8 @@ class Drive:
 
 
 def prepare(cm: ComanModel, waist: np.ndarray, joints: np.ndarray, contact: np.ndarray, zmp: np.ndarray,
-            params: SimParams) -> Drive:
-    """The :class:`Drive` of a planned motion on the simulation grid under ``params.controller``.
+            params: SimParams) -> Actuation:
+    """The :class:`Actuation` of a planned motion on the simulation grid under ``params.controller``.
 
     Parameters
     ----------
@@ -330,9 +330,9 @@ def prepare(cm: ComanModel, waist: np.ndarray, joints: np.ndarray, contact: np.n
     """
     if params.controller is Controller.COMAN:
         refs = coman_references(cm, waist, joints, contact, zmp, params)
-        return Drive(refs, initial_state(cm, refs.qpos0), refs.deflection)
+        return Actuation(refs, initial_state(cm, refs.qpos0), refs.deflection)
     ff = InverseDynamics(cm, waist, joints, contact, zmp, cm.timestep)
-    return Drive(lambda start, stop: drive_controls(cm, ff.reference(start, stop), params),
+    return Actuation(lambda start, stop: drive_controls(cm, ff.reference(start, stop), params),
                  initial_state(cm, ff.reference(0, 1).qpos[0]), lambda k: ff.reference(0, k).deflection)
 
 

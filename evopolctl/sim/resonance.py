@@ -2,9 +2,9 @@
 
 The robot stands in a gait's standing posture (the end of Wait 2, at the nominal height) with
 static references and feed-forward (:func:`standing`); a force on the waist along one
-:class:`Direction` (vertical, fore-aft or lateral) sweeps a logarithmic chirp and the CoM is
+:class:`Direction` (vertical, fore-aft or lateral) follows a logarithmic chirp and the CoM is
 recorded along it. The frequency response H(f) = X(f) / F(f) (ratio of the two spectra over the
-sweep) peaks at that direction's resonance. The paper (section 6.2) reports 0.925 to 1.04 Hz
+chirp) peaks at that direction's resonance. The paper (section 6.2) reports 0.925 to 1.04 Hz
 for the real COMAN; docs/coman-model.md discusses what this model gives, and
 :mod:`evopolctl.sim.modes` finds every mode at once from a linearisation.
 """
@@ -54,13 +54,13 @@ class Resonance:
     frequency_hz : float
         Peak of the CoM's response along ``direction``, Hz.
     frequencies : ndarray, shape (m,)
-        Hz, the sweep's band.
+        Hz, the chirp's band.
     gain : ndarray, shape (m,)
         |X / F| there, m/N.
     com_height : float
         CoM height of the standing posture, m.
     max_deflection_deg : float
-        Largest SEA deflection during the sweep, deg.
+        Largest SEA deflection during the chirp, deg.
     """
 
     direction: Direction
@@ -77,7 +77,7 @@ class Resonance:
 
 
 def chirp(t: np.ndarray, f0: float, f1: float, amplitude: float) -> np.ndarray:
-    """Logarithmic sweep from ``f0`` to ``f1`` Hz over ``t[0]..t[-1]``, amplitude in N."""
+    """Logarithmic chirp from ``f0`` to ``f1`` Hz over ``t[0]..t[-1]``, amplitude in N."""
     span = t[-1] - t[0]
     k = (f1 / f0) ** (1.0 / span)
     return amplitude * np.sin(2 * np.pi * f0 * (k ** (t - t[0]) - 1.0) / np.log(k))
@@ -164,11 +164,11 @@ def resonance(
     force : float
         Amplitude of the force on the waist, N.
     band : (float, float)
-        Sweep from, to, Hz (the peak is searched inside it, away from its ends).
+        Chirp from, to, Hz (the peak is searched inside it, away from its ends).
     duration : float
-        Length of the sweep, s.
+        Length of the chirp, s.
     settle : float
-        Standing still before the sweep, s.
+        Standing still before the chirp, s.
     """
     p = params or SimParams()
     stand = standing(pattern, p)
@@ -176,27 +176,27 @@ def resonance(
     dt = cm.timestep
     n = int(round((settle + duration) / dt))
     t = np.arange(n) * dt
-    sweep = t >= settle
-    shake = chirp(t[sweep], band[0], band[1], force)
+    chirping = t >= settle
+    shake = chirp(t[chirping], band[0], band[1], force)
     if p.controller is Controller.COMAN:  # the closed loop holds the posture; the shaker is one more input
         i = standing_sample(pattern)
         drive = prepare(cm, np.repeat(pattern.waist[i:i + 1], n, axis=0), np.repeat(pattern.joints[i:i + 1], n, axis=0),
                         np.ones((n, 2), dtype=bool), np.repeat(pattern.zmp_ref[i:i + 1], n, axis=0), p)
         ctrl = drive.inputs.controls(0, n).copy()
-        ctrl[sweep, cm.ctrl_shaker] = shake
+        ctrl[chirping, cm.ctrl_shaker] = shake
         inputs, state0 = dataclasses.replace(drive.inputs, controls=lambda start, stop: ctrl[start:stop]), drive.state0
     else:
         ctrl = np.tile(stand.ctrl, (n, 1))
-        ctrl[sweep, cm.ctrl_shaker] = shake
+        ctrl[chirping, cm.ctrl_shaker] = shake
         inputs, state0 = ctrl, initial_state(cm, stand.qpos)
     qpos, sensors, reason = simulate(cm, state0, inputs, np.full(n, stand.waist_z), p)
     if reason is not None:
         raise BadInput(f"resonance test ({direction.value}): the standing robot {reason}; lower the force")
-    x = sensors[sweep, cm.sensor_com + direction.axis]
+    x = sensors[chirping, cm.sensor_com + direction.axis]
     win = np.hanning(x.size)
     freq = np.fft.rfftfreq(x.size, dt)
-    h = np.abs(np.fft.rfft((x - x.mean()) * win) / np.fft.rfft(ctrl[sweep, cm.ctrl_shaker] * win))
-    inside = (freq >= band[0] * 1.5) & (freq <= band[1] / 1.5)  # the sweep's ends are not steady
+    h = np.abs(np.fft.rfft((x - x.mean()) * win) / np.fft.rfft(ctrl[chirping, cm.ctrl_shaker] * win))
+    inside = (freq >= band[0] * 1.5) & (freq <= band[1] / 1.5)  # the chirp's ends are not steady
     freq, h = freq[inside], h[inside]
     smooth = np.convolve(h, np.ones(5) / 5, mode="same")
     return Resonance(

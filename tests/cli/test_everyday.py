@@ -169,7 +169,7 @@ def test_default_groups_are_the_files_name_and_the_minute_and_never_join_an_exis
 def test_default_group_adds_a_counter_for_a_taken_name_and_a_study_point_takes_it_too(db):
     from datetime import datetime, timezone
 
-    from evopolctl.compare import default_group
+    from evopolctl.comparison import default_group
     from evopolctl.config import load_experiment
 
     experiment = load_experiment(RUNS / "walking-sim.toml")

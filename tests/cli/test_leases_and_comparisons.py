@@ -9,7 +9,7 @@ import time
 
 import pytest
 
-from evopolctl.compare import run_comparison
+from evopolctl.comparison import run_comparison
 from evopolctl.config import load_experiment
 from evopolctl.store.store import RolloutStore
 

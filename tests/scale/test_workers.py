@@ -9,7 +9,7 @@ from pathlib import Path
 
 import pytest
 
-from evopolctl.compare import run_comparison
+from evopolctl.comparison import run_comparison
 from tests.cli.test_interrupts import wait_for_rollouts
 from evopolctl.config import load_experiment
 from evopolctl.loop import learn, start_run

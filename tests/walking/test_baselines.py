@@ -5,7 +5,7 @@ import math
 import numpy as np
 import pytest
 
-from evopolctl.compare import run_comparison
+from evopolctl.comparison import run_comparison
 from evopolctl.groups import summarize
 from evopolctl.learners.sweep import ConstantSweep
 from evopolctl.config import validate_experiment

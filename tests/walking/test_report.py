@@ -5,7 +5,7 @@ import json
 import numpy as np
 import pytest
 
-from evopolctl.compare import run_comparison
+from evopolctl.comparison import run_comparison
 from evopolctl.config import load_experiment
 from evopolctl.report import render
 from evopolctl.report.summary import build_report

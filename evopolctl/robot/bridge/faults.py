@@ -65,7 +65,7 @@ LINK_FAULTS = frozenset({FaultKind.DROP, FaultKind.MUTE, FaultKind.VERSION})
 RANGED_CHANNELS = ("current", "voltage", "motor_angle", "link_angle", "imu_gyro", "imu_acc")
 
 
-class Fault(BaseModel):
+class InjectedFault(BaseModel):
     """One fault to inject (module docstring). Times in s."""
 
     model_config = ConfigDict(extra="forbid", frozen=True, populate_by_name=True)
@@ -79,7 +79,7 @@ class Fault(BaseModel):
     joint: str | None = None
 
     @model_validator(mode="after")
-    def _targets(self) -> Fault:
+    def _targets(self) -> InjectedFault:
         if self.channel not in CHANNEL_NAMES:
             raise ValueError(f"channel: one of {', '.join(CHANNEL_NAMES)}")
         if self.kind is FaultKind.RANGE and self.channel not in RANGED_CHANNELS:
@@ -99,7 +99,7 @@ class Fault(BaseModel):
         return f"{self.kind.value}@rollout={self.rollout},at={self.at:g}"
 
 
-def parse_fault(text: str) -> Fault:
+def parse_fault(text: str) -> InjectedFault:
     """Parse ``KIND@key=value,...``; a bad spec is a BadInput that names the bad part."""
     kind, sep, rest = text.partition("@")
     if not sep:
@@ -113,7 +113,7 @@ def parse_fault(text: str) -> Fault:
             raise BadInput(f"--fault {text}: {key.strip()!r} is given twice")
         fields[key.strip()] = value.strip()
     try:
-        fault = Fault.model_validate(fields)
+        fault = InjectedFault.model_validate(fields)
     except ValidationError as exc:
         msg = "; ".join(f"{'.'.join(map(str, e['loc'])) or 'fault'}: {e['msg']}" for e in exc.errors())
         raise BadInput(f"--fault {text}: {msg}") from exc
@@ -130,14 +130,14 @@ class FaultyPlant:
     Parameters
     ----------
     plant : Plant
-    faults : iterable of Fault
+    faults : iterable of InjectedFault
         Each fires once, on the rollout it names (counting the rollouts this plant streams).
     log : callable
         ``log(event, **detail)``, the bridge's :class:`~evopolctl.robot.bridge.log.BridgeLog`:
         every fault that fires is logged as ``fault_injected``.
     """
 
-    def __init__(self, plant: Plant, faults: Iterable[Fault], log: Callable[..., None]):
+    def __init__(self, plant: Plant, faults: Iterable[InjectedFault], log: Callable[..., None]):
         self.plant = plant
         self.faults = tuple(faults)
         self.log = log
@@ -152,7 +152,7 @@ class FaultyPlant:
     def arm(self, upload: Upload) -> None:
         self.plant.arm(upload)
 
-    def take(self, kinds: frozenset[FaultKind], rollout: int) -> list[Fault]:
+    def take(self, kinds: frozenset[FaultKind], rollout: int) -> list[InjectedFault]:
         """The faults of ``kinds`` due on ``rollout`` that have not fired, now marked fired, by time."""
         with self._lock:
             due = [(i, f) for i, f in enumerate(self.faults)
@@ -203,7 +203,7 @@ def _kept(frames: Frames, lost_below: int) -> Iterator[Frames]:
         yield frames
 
 
-def _with_reading_fault(frames: Frames, i: int, f: Fault, ranges: dict[str, ReadingRange]) -> Frames:
+def _with_reading_fault(frames: Frames, i: int, f: InjectedFault, ranges: dict[str, ReadingRange]) -> Frames:
     """A copy of ``frames`` with frame ``i``'s reading corrupted by ``f`` (nan, range or spring)."""
     chans = {c: a.copy() for c, a in frames.channels.items()}
     a = chans[f.channel]
@@ -237,7 +237,7 @@ class FaultyLink:
         self._owner = owner
         self._muted = False
         self._rollout = 0
-        self._pending: list[Fault] = []
+        self._pending: list[InjectedFault] = []
 
     def __getattr__(self, name: str) -> Any:
         return getattr(self._stream, name)

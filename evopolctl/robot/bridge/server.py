@@ -47,10 +47,10 @@ from evopolctl.robot.bridge.log import BridgeEvent, BridgeLog
 from evopolctl.robot.bridge.plant import End, Frames, Plant
 from evopolctl.robot.protocol import (
     CHANNELS, DEFAULT_PORT, PROTOCOL_VERSION, Arm, Armed, Auth, Bye, Capabilities, Challenge, ConnectionClosed,
-    Done, EStop, FaultCode, Heartbeat, Hello, MessageRejected, MessageStream, MessageTooLarge, ProtocolError, RefusalCode, Refused,
+    Done, EStop, Fault, FaultCode, Heartbeat, Hello, MessageRejected, MessageStream, MessageTooLarge, ProtocolError, RefusalCode, Refused,
     Start, Started, Stopped, Telemetry, Upload, Uploaded, Welcome, format_address, upload_digest,
 )
-from evopolctl.robot.protocol import Fault as FaultMsg
+
 
 _SEA_COLUMNS = np.array([JOINT_NAMES.index(j) for j in SEA_JOINTS])
 #: Handshakes open at once; at this many the oldest unauthenticated connection is closed.
@@ -420,7 +420,7 @@ class _Session:
     def _fault(self, code: FaultCode, reason: str) -> None:
         """Tell the client the robot side stopped (if it can still hear)."""
         try:
-            self.stream.send(FaultMsg(code=code, reason=reason))
+            self.stream.send(Fault(code=code, reason=reason))
         except ConnectionClosed:
             pass
 

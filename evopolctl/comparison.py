@@ -9,6 +9,11 @@ comparison can be summarised, reported and extended from the store alone. Varian
 - ``sweep``: one run (not per seed: it is deterministic) of constant policies at
   ``sweep_points`` evenly spaced values in [0, 1]. For walking, the best constant height:
   what a learned gait must beat to show that *varying* the height saves energy.
+
+"Sweep" means that baseline here and everywhere inside evopolctl (the variant, ``sweep_points``,
+:mod:`evopolctl.learners.sweep`). The settings ``compare --sweep-param`` varies over a study's
+points are its *swept settings* (:data:`SweptSetting`; the API keeps the argument name
+``sweep_params``), and the resonance test's force is a *chirp* (:mod:`evopolctl.sim.resonance`).
 """
 
 from __future__ import annotations
@@ -56,10 +61,10 @@ def default_group(store: RolloutStore, experiment: Experiment, *, study: bool, n
 
 
 #: A setting swept by a study, and its values: ``("task.sim.spring_stiffness", [156.0, 1000.0])``.
-SweepParam = tuple[str, list[Any]]
+SweptSetting = tuple[str, list[Any]]
 
 
-def parse_sweep_param(text: str, experiment: Experiment) -> SweepParam:
+def parse_swept_setting(text: str, experiment: Experiment) -> SweptSetting:
     """``PATH=V1,V2,...`` as given to ``compare --sweep-param``: the dotted path into the
     experiment (``sim.`` and ``gait.`` stand for the task's tables) and its values, each read as
     a TOML value (numbers, true/false, quoted strings; a bare word is a string).
@@ -97,7 +102,7 @@ def _toml_value(text: str) -> Any:
         return text
 
 
-def study_points(params: list[SweepParam]) -> list[dict[str, Any]]:
+def study_points(params: list[SweptSetting]) -> list[dict[str, Any]]:
     """Every combination of the swept values, in order (the last parameter varies fastest).
 
     Raises
@@ -177,11 +182,11 @@ def run_comparison(store: RolloutStore, experiment: Experiment, *, seeds: int, s
                    on_rollout: Callable[[str, int, RolloutEvent], None] | None = None,
                    workers: int = 1, backend: Backend = Backend.LOCAL, address: str | None = None,
                    variants: tuple[str, ...] = DEFAULT_VARIANTS, sweep_points: int = SWEEP_POINTS,
-                   task: Task | None = None, sweep_params: list[SweepParam] | None = None,
+                   task: Task | None = None, swept: list[SweptSetting] | None = None,
                    on_plan: Callable[[int], None] | None = None) -> dict:
     """Learn every variant for seeds ``seed_base .. seed_base + seeds - 1``; return :func:`summarize`.
 
-    With ``sweep_params`` it is a study: one comparison per combination of the swept values
+    With ``swept`` settings (``--sweep-param``) it is a study: one comparison per combination of the swept values
     (:func:`study_points`), each on the experiment with those values, in the group
     :func:`point_group` of ``group`` (the study's name); it returns
     :func:`evopolctl.study.summarize_study`.
@@ -207,10 +212,10 @@ def run_comparison(store: RolloutStore, experiment: Experiment, *, seeds: int, s
         raise BadInput(f"--variants: unknown {unknown}; choose from {', '.join(VARIANTS)}")
     if len(set(variants)) != len(variants):
         raise BadInput(f"--variants {','.join(variants)}: a variant is named twice")
-    group = group or default_group(store, experiment, study=bool(sweep_params))
+    group = group or default_group(store, experiment, study=bool(swept))
     # Everything that can refuse the comparison does so before any run is created.
     check_pool_args(workers, backend, address)
-    points = study_points(sweep_params) if sweep_params else [{}]
+    points = study_points(swept) if swept else [{}]
     # every point's experiment and task first: a bad value refuses the study before any run exists
     setups = []
     for overrides in points:
@@ -237,7 +242,7 @@ def run_comparison(store: RolloutStore, experiment: Experiment, *, seeds: int, s
         with make_pool(workers, backend, address, warm, (experiment.model_dump(mode="json"),)) as pool:
             learn_runs(store, [run for _, _, run, _ in todo], pool, None if on_rollout is None else (
                 lambda run, ev: on_rollout(run.config["variant"], run.seed, ev)))
-    if sweep_params:
+    if swept:
         from evopolctl.study import summarize_study
 
         return summarize_study(store, group)
