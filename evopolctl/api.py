@@ -27,6 +27,7 @@ from evopolctl.config import Experiment, PythonTaskParams, load_experiment, vali
 from evopolctl.errors import BadInput, ResumeRefused
 from evopolctl.extras import check_before_runs
 from evopolctl.kinds import kind_of
+from evopolctl.learners.factory import SWEEP_POINTS
 from evopolctl.store.database import check_folder
 from evopolctl.store.domain import RunInfo
 from evopolctl.store.store import RolloutStore
@@ -284,7 +285,7 @@ def resume(run: int | str | RunInfo, task: Any | None = None, *, db: StoreLike =
 
 
 def compare(experiment: ExperimentLike, task: Any | None = None, *, db: StoreLike = None, seeds: int = 20,
-            seed_base: int = 0, variants: tuple[str, ...] = DEFAULT_VARIANTS, sweep_points: int = loop.SWEEP_POINTS,
+            seed_base: int = 0, variants: tuple[str, ...] = DEFAULT_VARIANTS, sweep_points: int = SWEEP_POINTS,
             group: str | None = None, sweep_params: list[SweptSetting] | None = None, workers: int = 1,
             backend: Backend = Backend.LOCAL, address: str | None = None,
             on_rollout: Callable[[str, int, loop.RolloutEvent | None], None] | None = None,

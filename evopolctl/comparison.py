@@ -28,7 +28,8 @@ from typing import Any, Callable
 from evopolctl.config import Experiment
 from evopolctl.errors import BadInput
 from evopolctl.groups import DEFAULT_VARIANTS, VARIANTS, summarize
-from evopolctl.loop import SWEEP_POINTS, RolloutEvent, check_knots, learn, planned_rollouts, start_run
+from evopolctl.learners.factory import SWEEP_POINTS
+from evopolctl.loop import RolloutEvent, check_knots, learn, planned_rollouts, start_run
 from evopolctl.runs import setting_table, variant_experiment, with_overrides
 from evopolctl.store.domain import RunInfo, RunStatus
 from evopolctl.store.errors import DuplicateRunName, RunLeased

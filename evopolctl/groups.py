@@ -11,7 +11,7 @@ from __future__ import annotations
 import numpy as np
 
 from evopolctl.headline import Headline, headlines
-from evopolctl.loop import BASELINES
+from evopolctl.learners.factory import BASELINES
 from evopolctl.store.domain import RolloutStatus, RunInfo
 from evopolctl.store.store import RolloutStore
 

@@ -10,14 +10,16 @@ last committed rollout to exactly the run an uninterrupted process makes.
 While it learns a run, the process holds the run's lease in the store and renews it from a
 heartbeat thread, so a second process is refused up front and a killed one never blocks a
 later resume (:meth:`~evopolctl.store.store.RolloutStore.acquire_lease`).
+
+The jobs around the loop are elsewhere: the learner of each variant in
+:mod:`evopolctl.learners.factory`, a stored run's document, versions and overrides in
+:mod:`evopolctl.runs`, the stop signals held during a commit in :mod:`evopolctl.signals`.
 """
 
 from __future__ import annotations
 
-import contextlib
 import dataclasses
 import math
-import signal
 import threading
 import time
 from dataclasses import dataclass
@@ -29,21 +31,16 @@ from evopolctl.config import Experiment
 from evopolctl.errors import ConfigError, EvopolError, ResumeRefused, RolloutAborted, RunNotFound, StoreError
 from evopolctl.kinds import kind_of
 from evopolctl.learners.base import Candidate, Capability, Learner
-from evopolctl.learners.power import PoWER
-from evopolctl.learners.schedules import initial_resolution, next_resolution
-from evopolctl.learners.sweep import ConstantSweep
+from evopolctl.learners.factory import SWEEP_POINTS, learner_class, make_learner
+from evopolctl.learners.schedules import next_resolution
 from evopolctl.policy import SplinePolicy
 from evopolctl.runs import experiment_of, run_config
+from evopolctl.signals import signals_deferred
 from evopolctl.store.domain import Lease, Reparametrization, Rollout, RolloutRecord, RunInfo, RunStatus
 from evopolctl.store.errors import LeaseLost, RunDeleted
 from evopolctl.store.store import EncodedRollout, RolloutStore, encode_rollout, lease_ttl
 from evopolctl.tasks import Outcome, RolloutStatus, SeededTask, Task, make_task, rollout_seed
 from evopolctl.tasks.user import failure_budget
-
-#: The comparison variants learned by a baseline learner instead of PoWER.
-BASELINES = ("cma", "sweep")
-#: Constant values a sweep run tries unless its comparison said otherwise.
-SWEEP_POINTS = 21
 
 
 class RunStopped(EvopolError):
@@ -69,33 +66,6 @@ class RolloutEvent:
     reward: float
     best_reward: float
     resolution: int
-
-
-def learner_class(variant: str | None) -> type[Learner]:
-    """The learner of a comparison's ``variant`` (None: a plain run): PoWER, or a baseline."""
-    if variant == "cma":
-        from evopolctl.learners.cmaes import CMAES
-
-        return CMAES
-    return ConstantSweep if variant == "sweep" else PoWER
-
-
-def make_learner(variant: str | None, experiment: Experiment, task: Task, seed: int,
-                 sweep_points: int = SWEEP_POINTS) -> Learner:
-    """A fresh learner of ``variant``: PoWER at the schedule's initial resolution; CMA-ES at
-    ``knots_to`` knots with PoWER's budget; the sweep's ``sweep_points`` constants."""
-    lp = experiment.learner
-    cls = learner_class(variant)
-    k = initial_resolution(experiment.schedule) if cls is PoWER else experiment.schedule.knots_to
-    initial = task.initial(k) if lp.initial is None else lp.initial
-    if cls is PoWER:
-        return PoWER(seed=seed, n_iter=lp.n_iter, sigma=lp.sigma, variance=lp.variance, decay=lp.decay,
-                     initial=initial, n_knots=k, dims=task.dims, cyclic=task.cyclic, batch_size=lp.batch_size)
-    if cls is ConstantSweep:
-        first = float(np.mean(initial))  # the initial policy's constant (every task starts constant)
-        return ConstantSweep(sweep_points, first, 3 if task.cyclic else 2, task.dims, task.cyclic)
-    return cls(seed=seed, n_rollouts=lp.n_rollouts, initial=initial, n_knots=k, dims=task.dims,
-               sigma0=lp.cma_sigma0 or math.sqrt(lp.variance), cyclic=task.cyclic)
 
 
 @dataclass(frozen=True)
@@ -186,32 +156,6 @@ def start_run(store: RolloutStore, experiment: Experiment, *, seed: int | None =
                         overrides=overrides, study=study)
     return store.create_run(name=name, task=experiment.task.kind, config=config,
                             config_hash=experiment.config_hash(), seed=seed, name_prefix=experiment.name)
-
-
-#: The signals that stop learning: held during a commit (Ctrl-C; SIGTERM and SIGHUP, which
-#: the command line turns into :class:`~evopolctl.errors.Terminated`).
-STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)
-
-
-@contextlib.contextmanager
-def _signals_deferred() -> Iterator[None]:
-    """Hold Ctrl-C, SIGTERM and SIGHUP until the block is done, so a commit is never cut in
-    half by Python; then deliver each as the process would have without the block
-    (KeyboardInterrupt, the command line's handler, the default, or nothing where it is
-    ignored, as SIGINT in a job started in the background)."""
-    received: list[int] = []
-    try:
-        previous = {sig: signal.signal(sig, lambda signum, _: received.append(signum)) for sig in STOP_SIGNALS}
-    except ValueError:  # not the main thread: nothing to defer
-        yield
-        return
-    try:
-        yield
-    finally:
-        for sig, handler in previous.items():
-            signal.signal(sig, handler)
-        for sig in dict.fromkeys(received):
-            signal.raise_signal(sig)
 
 
 def _stored_knots(params: np.ndarray) -> np.ndarray:
@@ -395,7 +339,7 @@ class HeldRun:
         """
         self._heartbeat.check()
         try:
-            with _signals_deferred():
+            with signals_deferred():
                 self._store.write(self.run.run_id, step.encoded or encode_rollout(step.record, step.state, step.reparams))
         except RunNotFound:  # it existed when this process took it: another command deleted it
             raise RunDeleted(self.run.run_id) from None

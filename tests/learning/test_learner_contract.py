@@ -12,7 +12,8 @@ import sqlalchemy as sa
 from evopolctl.config import validate_experiment
 from evopolctl.errors import EvopolError, ResumeRefused
 from evopolctl.learners.base import Capability
-from evopolctl.loop import learn, learner_class, make_learner, start_run
+from evopolctl.learners.factory import learner_class, make_learner
+from evopolctl.loop import learn, start_run
 from evopolctl.runs import variant_experiment
 from evopolctl.store import RolloutStore
 from evopolctl.tasks.function import FunctionTask

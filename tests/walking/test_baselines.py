@@ -70,7 +70,7 @@ def test_a_comparison_with_every_variant_keeps_the_paper_keys(tmp_path):
 
 
 def test_the_cma_baseline_steps_with_cma_sigma0_or_powers_exploration():
-    from evopolctl.loop import make_learner
+    from evopolctl.learners.factory import make_learner
     from evopolctl.tasks.function import FunctionTask
 
     doc = {"learner": {"variance": 0.04}, "schedule": {"knots_from": 4, "knots_to": 8}}
