@@ -4,7 +4,7 @@ Each ``<commit>.sql.gz`` is the SQL dump (``sqlite3.Connection.iterdump``) of a 
 code of that commit wrote itself, through its own command line: so the schema, the alembic
 revision and every stored document are exactly what a user of that commit has on disk.
 
-    python tests/eras/make_eras.py aefbf43 df247bf a0e869c 87fdf73 ded80cf
+    python tests/eras/make_eras.py aefbf43 df247bf a0e869c 87fdf73 ded80cf e287863 7778b8a
 
 Each commit is exported with ``git archive`` into a temporary folder and run with this
 venv's Python (``PYTHONPATH`` = that folder). What each store holds:
@@ -14,7 +14,8 @@ venv's Python (``PYTHONPATH`` = that folder). What each store holds:
 - a finished and an interrupted walking run of runs/walking-short.toml (2 iterations, traces
   every 0.1 s to keep the dump small);
 - where the commit has ``--sweep-param``: a study of the function experiment over
-  learner.variance.
+  learner.variance;
+- where the commit has revision 0006: a note on run 1.
 """
 
 from __future__ import annotations
@@ -67,6 +68,8 @@ def make(commit: str) -> Path:
         if "--sweep-param" in (code / "evopolctl/commands/learning.py").read_text():
             cli("compare", str(function), "--seeds", "1", "--variants", "fixed,evolving", "--group", f"study-{commit}",
                 "--sweep-param", "learner.variance=0.01,0.04")
+        if (code / "evopolctl/store/migrations/versions/0006_run_note.py").exists():
+            cli("runs", "note", "1", "a note of its era")
         connection = sqlite3.connect(db)
         dump = "\n".join(connection.iterdump()) + "\n"
         connection.close()
