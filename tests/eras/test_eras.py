@@ -5,7 +5,8 @@ through its own command line (tests/eras/make_eras.py says how). One store per a
 revision: 0001 (built from the 0002 store by replaying revision 0001's schema: without the
 index 0002 adds), 0002 (aefbf43: walking runs carrying ``task.confirm``, model 1), the lease
 migration stamped 0003 (df247bf), 0004 (a0e869c: model 1, without ``task.confirm``; 87fdf73:
-model 2 and a study) and 0005 (ded80cf). Every command on them (runs list, show; rollouts list,
+model 2 and a study), 0005 (ded80cf) and 0006 (e287863: a note on run 1, documents without a
+version; 7778b8a: documents at doc_version 2). Every command on them (runs list, show; rollouts list,
 show, traces; export; report; study; resume) gives a result or a one-line
 refusal, never a traceback.
 """
@@ -25,7 +26,7 @@ from evopolctl.store import head_revision
 HERE = Path(__file__).resolve().parent
 #: (the commit that wrote the store, the revision it is at)
 ERAS = [("aefbf43", "0001"), ("aefbf43", "0002"), ("df247bf", "0003"), ("a0e869c", "0004"), ("87fdf73", "0004"),
-        ("ded80cf", "0005")]
+        ("ded80cf", "0005"), ("e287863", "0006"), ("7778b8a", "0006")]
 
 
 def _store(commit: str, revision: str, folder: Path) -> str:
@@ -101,7 +102,8 @@ def test_every_store_of_main_reads_reports_and_resumes_or_refuses_in_one_line(co
 
 def test_the_stores_hold_the_shapes_their_migrations_are_for(tmp_path):
     """The old shapes are there: task.confirm and gait.waist_above_com (model 1) before the
-    safety change, waist_above_com without confirm after it, neither from model 2 on."""
+    safety change, waist_above_com without confirm after it, neither from model 2 on; the
+    0006 stores have run 1's note, without and with document versions."""
     def walking(commit):
         return [c for _, _, c in _runs(_store(commit, dict(ERAS)[commit], tmp_path))
                 if c["experiment"]["task"]["kind"] == "walking"]
@@ -111,3 +113,9 @@ def test_the_stores_hold_the_shapes_their_migrations_are_for(tmp_path):
             task = config["experiment"]["task"]
             assert ("confirm" in task, "waist_above_com" in task["gait"], "model" in config) == \
                 (confirm, model_1, not model_1)
+    for commit, versioned in (("e287863", False), ("7778b8a", True)):
+        db = _store(commit, "0006", tmp_path)
+        connection = sqlite3.connect(db)
+        assert connection.execute("SELECT note FROM runs WHERE id = 1").fetchone() == ("a note of its era",)
+        connection.close()
+        assert {"doc_version" in c for _, _, c in _runs(db)} == {versioned}
