@@ -84,6 +84,9 @@ class TaskKind:
         run's figures into ``out`` and returns ``(entries, summary, sections)``: the (file,
         caption) list, ``summary`` (what every report says of a run) with its own numbers
         added, and HTML placed after the headline ("" for none).
+    headline_rows : str or None
+        ``"module:callable"``: ``callable(summary)`` gives its (what, value) rows of a report's
+        headline table after the run's own; None: the figure, the reward and the comparison.
     study : str or None
         ``"module:callable"``: ``callable(store, finished, first)`` returns a study point's
         numbers (docs/study.md) from its finished runs by variant and one of its runs; None:
@@ -107,6 +110,7 @@ class TaskKind:
     cyclic: bool | None
     figure: Figure | None = None
     report: str = "evopolctl.report.generic:generic_section"
+    headline_rows: str | None = None
     study: str | None = None
     model_version: int | None = None
     energy_metric: str | None = None

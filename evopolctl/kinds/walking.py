@@ -55,5 +55,6 @@ class WalkingTaskParams(StrictParams):
 WALKING = register(TaskKind(
     "walking", WalkingTaskParams, build="evopolctl.tasks.walking:WalkingTask", cyclic=True,
     figure=Figure("energy", "energy", "J per cycle"), report="evopolctl.report.walking:walking_section",
+    headline_rows="evopolctl.report.walking:walking_rows",
     study="evopolctl.walking_study:point_numbers", model_version=MODEL_VERSION,
     energy_metric="energy_per_cycle", takes_executor=True))

@@ -129,11 +129,11 @@ def _flat(doc: dict, prefix: str = "") -> list[tuple[str, object]]:
     return out
 
 
-def _pct(x: float) -> str:
+def pct(x: float) -> str:
     return f"{100 * x:.1f} %"
 
 
-def _seeds(seeds: list) -> str:
+def seeds_text(seeds: list) -> str:
     return f"{len(seeds)} seed" + ("" if len(seeds) == 1 else "s")
 
 
@@ -144,23 +144,9 @@ def headline_rows(summary: dict) -> list[tuple[str, str]]:
              f"{s['resolution']} knots")]
     if s.get("note"):
         rows.append(("note", s["note"]))
-    if s.get("best_energy") is not None:  # walking
-        rows += [("best energy", f"{s['best_energy']:.3f} J per cycle, rollout {s['best_rollout']}"),
-                 ("saving vs initial", f"{_pct(s['saving_vs_initial'])} (initial gait {s['initial_energy']:.3f} J per cycle)")]
-        constant = s.get("best_constant")
-        rows.append(("saving vs the best constant height",
-                     f"{_pct(constant['learned_saving_vs_best_constant'])} (best constant "
-                     f"{constant['height_m'] * 100:.2f} cm, {constant['energy']:.3f} J per cycle)"
-                     if isinstance(constant, dict) else str(constant)))
-        rows += [("falls", f"{s['n_falls']} falls; {s['n_failed']} of {s['n_rollouts']} rollouts failed or aborted"),
-                 ("ZMP of the best", f"{_pct(s['best_zmp_inside_fraction'])} of supported samples inside the support polygon"),
-                 ("spring deflection of the best", f"{s['best_max_deflection_deg']:.2f} deg at most (initial "
-                  f"{s['initial_max_deflection_deg']:.2f} deg, limit {s['deflection_limit_deg']:g} deg)")]
-        for v, e in s.get("comparison_savings", {}).items():
-            rows.append((f"saving, {v}", f"{_pct(e['saving_mean'])} +- {_pct(e['saving_std'])} over {_seeds(e['seeds'])}"))
-        return rows
-    if "walking" in s:  # a walking run with nothing walked
-        return rows + [("result", s["walking"])]
+    kind = kind_of(s["task"])
+    if kind is not None and kind.headline_rows is not None:  # the kind's own answer (walking's energies)
+        return rows + resolve(kind.headline_rows)(s)
     if s.get("headline_value") is not None and s["headline"] != "reward":
         unit = f" {s['headline_unit']}" if s["headline_unit"] else ""
         told = f"{s['headline_value']:.4g}{unit}, rollout {s['best_rollout']}"
@@ -173,10 +159,10 @@ def headline_rows(summary: dict) -> list[tuple[str, str]]:
         rows.append(("final reward", f"{s['final_reward']:.4g} (the last rollout, the best mean without noise)"))
     comparison = s.get("comparison", {})
     for v, e in comparison.items():
-        goal = f", goal reached in {_pct(e['goal_share'])}" if "goal_share" in e else ""
+        goal = f", goal reached in {pct(e['goal_share'])}" if "goal_share" in e else ""
         if e.get("headline", "reward") != "reward":
-            rows.append((f"{e['headline']}, {v}", f"{headline_text(e)} over {_seeds(e['runs'])}"))
-        rows.append((f"final reward, {v}", f"{e['final_mean']:.4g} +- {e['final_std']:.4g} over {_seeds(e['runs'])}{goal}"))
+            rows.append((f"{e['headline']}, {v}", f"{headline_text(e)} over {seeds_text(e['runs'])}"))
+        rows.append((f"final reward, {v}", f"{e['final_mean']:.4g} +- {e['final_std']:.4g} over {seeds_text(e['runs'])}{goal}"))
     if "fixed" in comparison and "evolving" in comparison:
         gain = comparison["evolving"]["final_mean"] - comparison["fixed"]["final_mean"]
         rows.append(("evolving vs the fixed baseline", f"{gain:+.4g} final reward ({'better' if gain > 0 else 'not better'})"))

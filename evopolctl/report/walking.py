@@ -26,6 +26,7 @@ from evopolctl.config import WalkingTaskParams  # noqa: E402
 from evopolctl.policy import SplinePolicy  # noqa: E402
 from evopolctl.jsondoc import dumps  # noqa: E402
 from evopolctl.report.figures import COLOURS, rewards_png, save_figure, written  # noqa: E402
+from evopolctl.report.summary import html_table, pct, seeds_text  # noqa: E402
 from evopolctl.runs import on_this_model  # noqa: E402
 from evopolctl.spectrum import spectrum  # noqa: E402
 from evopolctl.store.domain import Rollout, RolloutStatus, RunInfo, RunStatus  # noqa: E402
@@ -434,7 +435,6 @@ def walking_section(store: RolloutStore, run: RunInfo, experiment, out: Path, su
     energy, CoM, ZMP, springs, spectrum, video; with the study's table and figures when the run
     is a study's point."""
     from evopolctl.report.study import study_report
-    from evopolctl.report.summary import html_table
     from evopolctl.study_table import study_rows
 
     rollouts = store.rollouts(run.run_id, told=True)
@@ -455,3 +455,24 @@ def walking_section(store: RolloutStore, run: RunInfo, experiment, out: Path, su
     section = (f"<h2>Study {html.escape(study)}: this run is one of its points</h2>"
                + html_table(columns, [[row.get(c, "") for c in columns] for row in rows]))
     return entries, summary, section
+
+
+def walking_rows(s: dict) -> list[tuple[str, str]]:
+    """The walking kind's answer in a report's headline table (after the run's own rows), from
+    its summary document: the energies and savings, falls, ZMP and springs."""
+    if "walking" in s:  # nothing walked
+        return [("result", s["walking"])]
+    rows = [("best energy", f"{s['best_energy']:.3f} J per cycle, rollout {s['best_rollout']}"),
+            ("saving vs initial", f"{pct(s['saving_vs_initial'])} (initial gait {s['initial_energy']:.3f} J per cycle)")]
+    constant = s.get("best_constant")
+    rows.append(("saving vs the best constant height",
+                 f"{pct(constant['learned_saving_vs_best_constant'])} (best constant "
+                 f"{constant['height_m'] * 100:.2f} cm, {constant['energy']:.3f} J per cycle)"
+                 if isinstance(constant, dict) else str(constant)))
+    rows += [("falls", f"{s['n_falls']} falls; {s['n_failed']} of {s['n_rollouts']} rollouts failed or aborted"),
+             ("ZMP of the best", f"{pct(s['best_zmp_inside_fraction'])} of supported samples inside the support polygon"),
+             ("spring deflection of the best", f"{s['best_max_deflection_deg']:.2f} deg at most (initial "
+              f"{s['initial_max_deflection_deg']:.2f} deg, limit {s['deflection_limit_deg']:g} deg)")]
+    for v, e in s.get("comparison_savings", {}).items():
+        rows.append((f"saving, {v}", f"{pct(e['saving_mean'])} +- {pct(e['saving_std'])} over {seeds_text(e['seeds'])}"))
+    return rows
