@@ -65,7 +65,7 @@ def test_an_unplannable_policy_is_a_failed_rollout_with_the_failure_reward(task,
     assert outcome.status == "failed"
     assert outcome.reason.startswith("gait:")
     assert outcome.reward == short_params.failure_reward > 0.0
-    assert outcome.metrics["energy_per_cycle"] is None
+    assert outcome.metrics.get("energy_per_cycle") is None
 
 
 @pytest.mark.parametrize("change, status, words", [
