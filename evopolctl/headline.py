@@ -10,10 +10,13 @@ leads with the reward.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 from evopolctl.kinds import REWARD, Figure, kind_of
 from evopolctl.store.domain import Rollout, RolloutStatus, RunInfo
-from evopolctl.store.store import RolloutStore
+
+if TYPE_CHECKING:  # SQLAlchemy: not for Tab completion, which builds the commands that import this
+    from evopolctl.store.store import RolloutStore
 
 __all__ = ["REWARD", "Figure", "Headline", "figure_of", "headline", "headline_of", "headlines"]
 

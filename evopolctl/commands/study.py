@@ -6,9 +6,8 @@ from typing import Annotated
 
 import typer
 
-from evopolctl.commands.common import DbOpt, JsonOpt, OutputFormat, err, print_json, print_listing
+from evopolctl.commands.common import DbOpt, JsonOpt, OutputFormat, err, print_json, print_listing, store_at
 from evopolctl.commands.completion import complete_study
-from evopolctl.store.store import RolloutStore
 
 
 def study(
@@ -23,7 +22,7 @@ def study(
     from evopolctl.study import list_studies, summarize_study
     from evopolctl.study_table import GIVES_WAY, study_rows
 
-    with RolloutStore(db, create=False) as store:
+    with store_at(db) as store:
         if name is None:
             studies = list_studies(store)
             print_listing(studies, [("study", lambda d: d["study"]),
