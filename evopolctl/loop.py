@@ -10,14 +10,16 @@ last committed rollout to exactly the run an uninterrupted process makes.
 While it learns a run, the process holds the run's lease in the store and renews it from a
 heartbeat thread, so a second process is refused up front and a killed one never blocks a
 later resume (:meth:`~evopolctl.store.store.RolloutStore.acquire_lease`).
+
+The jobs around the loop are elsewhere: the learner of each variant in
+:mod:`evopolctl.learners.factory`, a stored run's document, versions and overrides in
+:mod:`evopolctl.runs`, the stop signals held during a commit in :mod:`evopolctl.signals`.
 """
 
 from __future__ import annotations
 
-import contextlib
 import dataclasses
 import math
-import signal
 import threading
 import time
 from dataclasses import dataclass
@@ -27,22 +29,18 @@ import numpy as np
 
 from evopolctl.config import Experiment
 from evopolctl.errors import ConfigError, EvopolError, ResumeRefused, RolloutAborted, RunNotFound, StoreError
+from evopolctl.kinds import kind_of
 from evopolctl.learners.base import Candidate, Capability, Learner
-from evopolctl.learners.power import PoWER
-from evopolctl.learners.schedules import initial_resolution, next_resolution
-from evopolctl.learners.sweep import ConstantSweep
+from evopolctl.learners.factory import SWEEP_POINTS, learner_class, make_learner
+from evopolctl.learners.schedules import next_resolution
 from evopolctl.policy import SplinePolicy
 from evopolctl.runs import experiment_of, run_config
+from evopolctl.signals import signals_deferred
 from evopolctl.store.domain import Lease, Reparametrization, Rollout, RolloutRecord, RunInfo, RunStatus
 from evopolctl.store.errors import LeaseLost, RunDeleted
 from evopolctl.store.store import EncodedRollout, RolloutStore, encode_rollout, lease_ttl
 from evopolctl.tasks import Outcome, RolloutStatus, SeededTask, Task, make_task, rollout_seed
 from evopolctl.tasks.user import failure_budget
-
-#: The comparison variants learned by a baseline learner instead of PoWER.
-BASELINES = ("cma", "sweep")
-#: Constant values a sweep run tries unless its comparison said otherwise.
-SWEEP_POINTS = 21
 
 
 class RunStopped(EvopolError):
@@ -70,35 +68,8 @@ class RolloutEvent:
     resolution: int
 
 
-def learner_class(variant: str | None) -> type[Learner]:
-    """The learner of a comparison's ``variant`` (None: a plain run): PoWER, or a baseline."""
-    if variant == "cma":
-        from evopolctl.learners.cmaes import CMAES
-
-        return CMAES
-    return ConstantSweep if variant == "sweep" else PoWER
-
-
-def make_learner(variant: str | None, experiment: Experiment, task: Task, seed: int,
-                 sweep_points: int = SWEEP_POINTS) -> Learner:
-    """A fresh learner of ``variant``: PoWER at the schedule's initial resolution; CMA-ES at
-    ``knots_to`` knots with PoWER's budget; the sweep's ``sweep_points`` constants."""
-    lp = experiment.learner
-    cls = learner_class(variant)
-    k = initial_resolution(experiment.schedule) if cls is PoWER else experiment.schedule.knots_to
-    initial = task.initial(k) if lp.initial is None else lp.initial
-    if cls is PoWER:
-        return PoWER(seed=seed, n_iter=lp.n_iter, sigma=lp.sigma, variance=lp.variance, decay=lp.decay,
-                     initial=initial, n_knots=k, dims=task.dims, cyclic=task.cyclic, batch_size=lp.batch_size)
-    if cls is ConstantSweep:
-        first = float(np.mean(initial))  # the initial policy's constant (every task starts constant)
-        return ConstantSweep(sweep_points, first, 3 if task.cyclic else 2, task.dims, task.cyclic)
-    return cls(seed=seed, n_rollouts=lp.n_rollouts, initial=initial, n_knots=k, dims=task.dims,
-               sigma0=lp.cma_sigma0 or math.sqrt(lp.variance), cyclic=task.cyclic)
-
-
 @dataclass(frozen=True)
-class Standing:
+class StoredProgress:
     """Where a run stands in the store: all a learner is rebuilt from (:func:`learner_at`),
     read by the process that holds the run and shipped to whichever worker learns it, so
     workers never open the store."""
@@ -109,16 +80,16 @@ class Standing:
     told: tuple[Rollout, ...] = ()   # a learner that replays: the stored told rollouts
 
 
-def standing(store: RolloutStore, run: RunInfo) -> Standing:
+def stored_progress(store: RolloutStore, run: RunInfo) -> StoredProgress:
     """What :func:`learner_at` needs of ``run``, read from the store."""
     n_rollouts = store.get_run(run.run_id).n_rollouts
     state = store.latest_state(run.run_id)
     if learner_class(run.config.get("variant")).capabilities & Capability.RESTORES:
-        return Standing(run, n_rollouts, state)
-    return Standing(run, n_rollouts, state, tuple(store.rollouts(run.run_id, told=True)))
+        return StoredProgress(run, n_rollouts, state)
+    return StoredProgress(run, n_rollouts, state, tuple(store.rollouts(run.run_id, told=True)))
 
 
-def learner_at(where: Standing, experiment: Experiment, task: Task) -> Learner:
+def learner_at(where: StoredProgress, experiment: Experiment, task: Task) -> Learner:
     """The learner of a run where its last stored rollout left it.
 
     A learner that restores (:attr:`~evopolctl.learners.base.Capability.RESTORES`: PoWER) is
@@ -187,39 +158,16 @@ def start_run(store: RolloutStore, experiment: Experiment, *, seed: int | None =
                             config_hash=experiment.config_hash(), seed=seed, name_prefix=experiment.name)
 
 
-#: The signals that stop learning: held during a commit (Ctrl-C; SIGTERM and SIGHUP, which
-#: the command line turns into :class:`~evopolctl.errors.Terminated`).
-STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)
-
-
-@contextlib.contextmanager
-def _signals_deferred() -> Iterator[None]:
-    """Hold Ctrl-C, SIGTERM and SIGHUP until the block is done, so a commit is never cut in
-    half by Python; then deliver each as the process would have without the block
-    (KeyboardInterrupt, the command line's handler, the default, or nothing where it is
-    ignored, as SIGINT in a job started in the background)."""
-    received: list[int] = []
-    try:
-        previous = {sig: signal.signal(sig, lambda signum, _: received.append(signum)) for sig in STOP_SIGNALS}
-    except ValueError:  # not the main thread: nothing to defer
-        yield
-        return
-    try:
-        yield
-    finally:
-        for sig, handler in previous.items():
-            signal.signal(sig, handler)
-        for sig in dict.fromkeys(received):
-            signal.raise_signal(sig)
-
-
 def _stored_knots(params: np.ndarray) -> np.ndarray:
     """Policy values (D, K) as the store keeps them: (K,) for one spline, else (D, K)."""
     return params[0] if params.shape[0] == 1 else params
 
 
-def _record(candidate: Candidate, outcome: Outcome, duration: float, stored_as: int | None = None) -> RolloutRecord:
+def _record(experiment: Experiment, candidate: Candidate, outcome: Outcome, duration: float,
+            stored_as: int | None = None) -> RolloutRecord:
     metrics = dict(outcome.metrics)
+    # an aborted rollout was not measured to its end: its energy column stays empty
+    energy = None if outcome.status is RolloutStatus.ABORTED else kind_of(experiment.task.kind).energy_of(metrics)
     metrics["n_clipped"] = candidate.n_clipped
     index = candidate.index if stored_as is None else stored_as
     if index != candidate.index:
@@ -228,7 +176,7 @@ def _record(candidate: Candidate, outcome: Outcome, duration: float, stored_as: 
         index=index, iteration=candidate.iteration, resolution=candidate.resolution,
         knots=_stored_knots(candidate.params),
         reward=math.nan if outcome.reward is None else outcome.reward, status=outcome.status, reason=outcome.reason,
-        energy=outcome.energy, executor=outcome.executor, duration_s=duration, metrics=metrics,
+        energy=energy, executor=outcome.executor, duration_s=duration, metrics=metrics,
         traces=outcome.traces, noiseless=candidate.noiseless)
 
 
@@ -250,7 +198,7 @@ def tell_and_grow(learner: Learner, experiment: Experiment, candidate: Candidate
                               error=g.error, iteration=learner.iterations_done)
             for g in learner.grow(target)
         ]
-    return _record(candidate, outcome, duration, stored_as), regrown
+    return _record(experiment, candidate, outcome, duration, stored_as), regrown
 
 
 def evaluate(task: Task, policies: tuple[SplinePolicy, ...], seed: int | None = None) -> tuple[Outcome, float]:
@@ -344,7 +292,7 @@ def learning_steps(learner: Learner, experiment: Experiment, evaluate_batch: Eva
             batch = batch[: max_rollouts - done_now]
         for candidate, (outcome, duration) in zip(batch, evaluate_batch(batch)):
             if outcome.status is RolloutStatus.ABORTED:
-                yield Step(_record(candidate, outcome, duration, next_index), learner.state(), [], None)
+                yield Step(_record(experiment, candidate, outcome, duration, next_index), learner.state(), [], None)
                 return
             record, reparams = tell_and_grow(learner, experiment, candidate, outcome, duration, next_index)
             yield Step(record, learner.state(), reparams, RolloutEvent(
@@ -391,7 +339,7 @@ class HeldRun:
         """
         self._heartbeat.check()
         try:
-            with _signals_deferred():
+            with signals_deferred():
                 self._store.write(self.run.run_id, step.encoded or encode_rollout(step.record, step.state, step.reparams))
         except RunNotFound:  # it existed when this process took it: another command deleted it
             raise RunDeleted(self.run.run_id) from None
@@ -444,7 +392,7 @@ def learn(store: RolloutStore, run: RunInfo, *, experiment: Experiment | None = 
     task = task or make_task(experiment)
     evaluate_batch = evaluator or (lambda batch: evaluate_serially(task, batch, run.seed))
     with HeldRun(store, run) as held:
-        where = standing(store, run)
+        where = stored_progress(store, run)
         learner = learner_at(where, experiment, task)
         for step in learning_steps(learner, experiment, evaluate_batch, where.next_index, max_rollouts):
             held.commit(step, on_rollout)

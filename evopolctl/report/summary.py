@@ -18,6 +18,7 @@ import numpy as np
 from evopolctl.groups import DEFAULT_VARIANTS, group_runs, headline_text, reward_matrix, summarize
 from evopolctl.headline import headline_of
 from evopolctl.jsondoc import dumps
+from evopolctl.kinds import kind_of, resolve
 from evopolctl.runs import experiment_of
 from evopolctl.report import figures
 from evopolctl.report.stamp import stamp_of, write_stamp
@@ -25,11 +26,6 @@ from evopolctl.store.domain import RunInfo
 from evopolctl.store.store import RolloutStore
 from evopolctl.tasks import make_task
 from evopolctl.tasks.obstacles import ObstacleTask
-
-PAPER_FIGURES = {"function": ("Fig. 3", "Fig. 4"), "obstacles": ("Fig. 5", "Fig. 6")}
-#: Tasks with figures of their own; any other (python, gymnasium) gets the generic figures.
-BUILT_IN = ("function", "obstacles", "walking")
-
 
 def run_summary(run: RunInfo, rollouts: list) -> dict:
     """What every report's summary.json says of the run; ``rollouts`` are its told ones. It
@@ -65,19 +61,20 @@ def build_report(store: RolloutStore, run: RunInfo, out: Path, runs: list[RunInf
 
 
 def _draw(store: RolloutStore, run: RunInfo, out: Path) -> dict:
+    """The report its task kind draws (:attr:`~evopolctl.kinds.base.TaskKind.report`)."""
     experiment = experiment_of(run)
-    if run.task == "walking":
-        return _walking(store, run, experiment, out)
-    if run.task not in BUILT_IN:
-        from evopolctl.report.generic import generic_report
+    section = resolve(kind_of(run.task).report)
+    entries, summary, sections = section(store, run, experiment, out,
+                                         run_summary(run, store.rollouts(run.run_id, told=True)))
+    return _finish(out, run, summary, entries, sections)
 
-        entries, summary = generic_report(store, run, out, run_summary(run, store.rollouts(run.run_id, told=True)))
-        return _finish(out, run, summary, entries)
+
+def paper_section(store: RolloutStore, run: RunInfo, experiment, out: Path, summary: dict) -> tuple[list, dict, str]:
+    """The report of experiments 1 and 2: the paper's rollouts and convergence figures."""
     task = make_task(experiment)
     rollouts = store.rollouts(run.run_id, told=True)
-    fig_rollouts, fig_convergence = PAPER_FIGURES.get(run.task, ("", ""))
+    fig_rollouts, fig_convergence = kind_of(run.task).paper_figures
     entries: list[tuple[str, str]] = []
-    summary = run_summary(run, rollouts)
     entries.append(figures.rewards_png(out, run, rollouts, f"run {run.run_id}"))
     obstacle_task = task if isinstance(task, ObstacleTask) else None
 
@@ -86,7 +83,7 @@ def _draw(store: RolloutStore, run: RunInfo, out: Path) -> dict:
         runs = group_runs(store, group)
         doc = summarize(store, group)
         summary["comparison"] = {v: {k: e[k] for k in e if k not in ("mean", "std")} for v, e in doc["variants"].items()}
-        # A sweep's rollouts are not a learning curve: only learners are drawn.
+        # The constant baseline's rollouts are not a learning curve: only learners are drawn.
         curves = {v: (np.asarray(e["mean"]), np.asarray(e["std"])) for v, e in doc["variants"].items() if v != "sweep"}
         knots = figures.knot_texts(runs)
         figures.convergence_figure(out / "convergence.png", curves,
@@ -101,8 +98,7 @@ def _draw(store: RolloutStore, run: RunInfo, out: Path) -> dict:
     else:
         figures.rollouts_figure(out / "rollouts.png", [(f"run {run.run_id}: all rollouts", rollouts)], obstacle_task)
     entries.insert(0, ("rollouts.png", f"{fig_rollouts}: all rollouts, the best in red"))
-
-    return _finish(out, run, summary, entries)
+    return entries, summary, ""
 
 
 def _finish(out: Path, run: RunInfo, summary: dict, entries: list[tuple[str, str]], sections: str = "") -> dict:
@@ -133,11 +129,11 @@ def flat_settings(doc: dict, prefix: str = "") -> list[tuple[str, object]]:
     return out
 
 
-def _pct(x: float) -> str:
+def pct(x: float) -> str:
     return f"{100 * x:.1f} %"
 
 
-def _seeds(seeds: list) -> str:
+def seeds_text(seeds: list) -> str:
     return f"{len(seeds)} seed" + ("" if len(seeds) == 1 else "s")
 
 
@@ -148,23 +144,9 @@ def headline_rows(summary: dict) -> list[tuple[str, str]]:
              f"{s['resolution']} knots")]
     if s.get("note"):
         rows.append(("note", s["note"]))
-    if s.get("best_energy") is not None:  # walking
-        rows += [("best energy", f"{s['best_energy']:.3f} J per cycle, rollout {s['best_rollout']}"),
-                 ("saving vs initial", f"{_pct(s['saving_vs_initial'])} (initial gait {s['initial_energy']:.3f} J per cycle)")]
-        constant = s.get("best_constant")
-        rows.append(("saving vs the best constant height",
-                     f"{_pct(constant['learned_saving_vs_best_constant'])} (best constant "
-                     f"{constant['height_m'] * 100:.2f} cm, {constant['energy']:.3f} J per cycle)"
-                     if isinstance(constant, dict) else str(constant)))
-        rows += [("falls", f"{s['n_falls']} falls; {s['n_failed']} of {s['n_rollouts']} rollouts failed or aborted"),
-                 ("ZMP of the best", f"{_pct(s['best_zmp_inside_fraction'])} of supported samples inside the support polygon"),
-                 ("spring deflection of the best", f"{s['best_max_deflection_deg']:.2f} deg at most (initial "
-                  f"{s['initial_max_deflection_deg']:.2f} deg, limit {s['deflection_limit_deg']:g} deg)")]
-        for v, e in s.get("comparison_savings", {}).items():
-            rows.append((f"saving, {v}", f"{_pct(e['saving_mean'])} +- {_pct(e['saving_std'])} over {_seeds(e['seeds'])}"))
-        return rows
-    if "walking" in s:  # a walking run with nothing walked
-        return rows + [("result", s["walking"])]
+    kind = kind_of(s["task"])
+    if kind is not None and kind.headline_rows is not None:  # the kind's own answer (walking's energies)
+        return rows + resolve(kind.headline_rows)(s)
     if s.get("headline_value") is not None and s["headline"] != "reward":
         unit = f" {s['headline_unit']}" if s["headline_unit"] else ""
         told = f"{s['headline_value']:.4g}{unit}, rollout {s['best_rollout']}"
@@ -177,42 +159,14 @@ def headline_rows(summary: dict) -> list[tuple[str, str]]:
         rows.append(("final reward", f"{s['final_reward']:.4g} (the last rollout, the best mean without noise)"))
     comparison = s.get("comparison", {})
     for v, e in comparison.items():
-        goal = f", goal reached in {_pct(e['goal_share'])}" if "goal_share" in e else ""
+        goal = f", goal reached in {pct(e['goal_share'])}" if "goal_share" in e else ""
         if e.get("headline", "reward") != "reward":
-            rows.append((f"{e['headline']}, {v}", f"{headline_text(e)} over {_seeds(e['runs'])}"))
-        rows.append((f"final reward, {v}", f"{e['final_mean']:.4g} +- {e['final_std']:.4g} over {_seeds(e['runs'])}{goal}"))
+            rows.append((f"{e['headline']}, {v}", f"{headline_text(e)} over {seeds_text(e['runs'])}"))
+        rows.append((f"final reward, {v}", f"{e['final_mean']:.4g} +- {e['final_std']:.4g} over {seeds_text(e['runs'])}{goal}"))
     if "fixed" in comparison and "evolving" in comparison:
         gain = comparison["evolving"]["final_mean"] - comparison["fixed"]["final_mean"]
         rows.append(("evolving vs the fixed baseline", f"{gain:+.4g} final reward ({'better' if gain > 0 else 'not better'})"))
     return rows
-
-
-def _walking(store: RolloutStore, run: RunInfo, experiment, out: Path) -> dict:
-    """The walking report (:mod:`evopolctl.report.walking`): energy, CoM, ZMP, springs, spectrum, video."""
-    from evopolctl.report.walking import walking_report
-
-    rollouts = store.rollouts(run.run_id, told=True)
-    summary = run_summary(run, rollouts)
-    drawn = figures.rewards_png(out, run, rollouts, f"run {run.run_id}")
-    entries, walking = walking_report(store, run, experiment.task, out)
-    entries.append(drawn)
-    summary.update(walking)
-    summary["n_falls"] = sum(bool(r.metrics.get("fell")) for r in rollouts)
-    study = run.config.get("study")
-    if not study:
-        return _finish(out, run, summary, entries)
-    from evopolctl.report.study import study_report
-    from evopolctl.study import study_rows
-
-    drawn, doc = study_report(store, study, out, experiment.task.deflection_limit_deg)
-    (out / "study.json").write_text(dumps(doc, indent=2) + "\n")
-    entries += [*drawn, ("study.json", f"Study {study}: the summary of every point (evopolctl study --json)")]
-    summary["study"] = study
-    rows = study_rows(doc)
-    columns = list(dict.fromkeys(k for row in rows for k in row))
-    section = (f"<h2>Study {html.escape(study)}: this run is one of its points</h2>"
-               + html_table(columns, [[row.get(c, "") for c in columns] for row in rows]))
-    return _finish(out, run, summary, entries, section)
 
 
 def html_table(header: list[str] | None, rows: list[list[str]]) -> str:
