@@ -1,6 +1,6 @@
 """What the dashboard's pages and JSON show, read through the store's interface (domain objects,
 never ORM rows) and the library's own functions: the filter language of :mod:`evopolctl.search`,
-the headline of :mod:`evopolctl.headline`, study tables of :mod:`evopolctl.study`.
+the headline of :mod:`evopolctl.headline`, study summaries and tables of :mod:`evopolctl.study` and :mod:`evopolctl.study_table`.
 
 Every function here is a pure read; none writes to the store.
 """
@@ -216,9 +216,10 @@ def compared(store: RolloutStore, run_ids: list[int]) -> dict:
 
 
 def study_view(store: RolloutStore, name: str) -> dict:
-    """A study's table (:func:`evopolctl.study.study_rows`), its savings against each swept
+    """A study's table (:func:`evopolctl.study_table.study_rows`), its savings against each swept
     setting and the parallel coordinates over swept settings and outcomes."""
-    from evopolctl.study import study_rows, summarize_study
+    from evopolctl.study import summarize_study
+    from evopolctl.study_table import study_rows
 
     doc = summarize_study(store, name)
     outcomes = [_outcomes(point) for point in doc["points"]]
