@@ -240,11 +240,15 @@ def waist_for_com(body: MassModel, com: np.ndarray, foot_left: np.ndarray, foot_
         waist, joints = waist.copy(), np.empty((rows.size, 12))
         own = np.empty((rows.size, 3, 3)) if steps is None else None
         active = np.arange(rows.size)  # samples not yet on the plan
+
+        def at() -> slice | np.ndarray:  # ``active`` as a slice while it is every sample: no copies
+            return slice(None) if active.size == rows.size else active
+
         for iteration in range(MAX_ITERATIONS):
-            now, trig, inverse = solve(waist[active], rows[active], jacobian=steps is None)
+            now, trig, inverse = solve(waist[at()], rows[at()], jacobian=steps is None)
             if own is not None:
-                own[active] = inverse
-            err = com[rows[active]] - now
+                own[at()] = inverse
+            err = com[rows[at()]] - now
             # every sample takes a step: stopping those already within tolerance would leave
             # neighbours a step apart, a residual that is small but not smooth
             worst = np.abs(err)
@@ -253,11 +257,11 @@ def waist_for_com(body: MassModel, com: np.ndarray, foot_left: np.ndarray, foot_
             if done.any():  # the angles of those done only (a displaced pose's are never needed)
                 joints[active[done]] = np.hstack([np.arctan2(sin[:done.size][done], cos[:done.size][done])
                                                   for cos, sin in trig])
-            active, err, worst = active[~done], err[~done], worst[~done]
+                active, err, worst = active[~done], err[~done], worst[~done]
             if not active.size:
                 return waist, joints, own
-            step = own[active] if steps is None else steps(active)
-            waist[active] += np.einsum("nij,nj->ni", step, err)
+            step = own[at()] if steps is None else steps(active)
+            waist[at()] += np.einsum("nij,nj->ni", step, err)
         i = int(worst.argmax())
         raise GaitError(f"sample {rows[active[i]]}: the model's CoM stays {1e3 * worst[i]:.3g} mm off "
                         f"the plan after {MAX_ITERATIONS} iterations of the waist")
