@@ -41,6 +41,8 @@ def report(
     every: Annotated[bool, typer.Option("--all", help="Every run and comparison group of the store: DIR/index.html, "
                                         "each run's report in DIR/RUN (redrawn when the run changed).")] = False,
     force: Annotated[bool, typer.Option("--force", help="With --all: redraw every run's report, current or not.")] = False,
+    no_video: Annotated[bool, typer.Option("--no-video", help="Leave out the video of a walking run's best rollout "
+                                           "(rendering it is most of a walking report's time).")] = False,
     out_dir: Annotated[Path | None, typer.Option("--out", help="Folder for the figures [default: reports/RUN, or reports with --all].")] = None,
     db: DbOpt = None,
 ) -> None:
@@ -58,13 +60,13 @@ def report(
             from evopolctl.report.overview import build_overview
 
             out = writable_dir(out_dir or Path("reports"))
-            build_overview(store, out, Shown(stack, "report --all"), force=force)
+            build_overview(store, out, Shown(stack, "report --all"), force=force, video=not no_video)
         else:
             info = store.get_run(run)
             out = writable_dir(out_dir or Path("reports") / str(info.run_id))
             shown = Shown(stack, f"report run {info.run_id}")
             shown.planned(1)
-            build_report(store, info, out, on_file=lambda path: shown.file(info, path))
+            build_report(store, info, out, on_file=lambda path: shown.file(info, path), video=not no_video)
             shown.shown.advance(1, f"run {info.run_id}: drawn")
     err.print(f"report written to {out / 'index.html'}")
 

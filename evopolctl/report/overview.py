@@ -45,17 +45,18 @@ class Watcher(Protocol):
         """``run``'s report is ``drawn``, ``current`` (kept), ``no rollouts`` or the error that stopped it."""
 
 
-def build_overview(store: RolloutStore, out: Path, watcher: Watcher | None = None, force: bool = False) -> dict:
+def build_overview(store: RolloutStore, out: Path, watcher: Watcher | None = None, force: bool = False,
+                   video: bool = True) -> dict:
     """Draw the store's overview into ``out``; returns its document (also ``out/overview.json``).
 
     Each run with rollouts gets its report in ``out/RUN_ID``, drawn unless its stamp says it is
-    current (``force``: every one is drawn).
+    current (``force``: every one is drawn); ``video`` as :func:`~evopolctl.report.summary.build_report`'s.
     """
     out.mkdir(parents=True, exist_ok=True)
     runs = store.list_runs()
     heads = headlines(store, runs)
     # which reports are current, before drawing any: the progress counts the others
-    kept = {run.run_id: None if force else current(out / str(run.run_id), stamp_of(run, runs))
+    kept = {run.run_id: None if force else current(out / str(run.run_id), stamp_of(run, runs, video))
             for run in runs if run.n_rollouts}
     if watcher is not None:
         watcher.planned(sum(summary is None for summary in kept.values()))
@@ -68,7 +69,8 @@ def build_overview(store: RolloutStore, out: Path, watcher: Watcher | None = Non
             if summary is None:
                 try:
                     summary = build_report(store, run, folder, runs,
-                                           None if watcher is None else lambda path, run=run: watcher.file(run, path))
+                                           None if watcher is None else lambda path, run=run: watcher.file(run, path),
+                                           video)
                     state = "drawn"
                 except EvopolError as exc:  # one run that cannot be drawn must not hide the others
                     state = f"no report: {exc}"

@@ -9,16 +9,34 @@ crashes takes only the child down).
 
 from __future__ import annotations
 
+import contextlib
+import contextvars
 import os
 import subprocess
 import sys
 import tempfile
+from collections.abc import Iterator
 from pathlib import Path
 
 import numpy as np
 
 #: Offscreen backends tried in order (MUJOCO_GL values).
 BACKENDS = ("egl", "osmesa")
+#: Whether the report being drawn renders videos (``report --no-video``: most of a walking
+#: report's time); the report sections need not pass it along.
+_VIDEOS = contextvars.ContextVar("videos", default=True)
+#: What a report drawn with ``--no-video`` says in place of its video.
+LEFT_OUT = "no video: drawn with --no-video"
+
+
+@contextlib.contextmanager
+def videos(draw: bool) -> Iterator[None]:
+    """Within the block, :func:`render_rollout` renders only if ``draw``."""
+    token = _VIDEOS.set(draw)
+    try:
+        yield
+    finally:
+        _VIDEOS.reset(token)
 
 
 def frame_times(t: np.ndarray, fps: float) -> np.ndarray:
@@ -41,8 +59,11 @@ def render_rollout(traces: dict[str, np.ndarray], path: Path, fps: float = 15.0,
 
     Returns
     -------
-    None when the GIF was written, else a message saying why not (no offscreen GL, ...).
+    None when the GIF was written, else a message saying why not (no offscreen GL,
+    ``--no-video``, ...).
     """
+    if not _VIDEOS.get():
+        return LEFT_OUT
     keep = frame_times(np.asarray(traces["t"], dtype=float), fps)
     with tempfile.TemporaryDirectory() as tmp:
         src = Path(tmp) / "frames.npz"

@@ -16,14 +16,15 @@ from evopolctl.store.domain import RunInfo
 STAMP = ".evopolctl-drawn-from"
 
 
-def stamp_of(run: RunInfo, runs: list[RunInfo]) -> str:
+def stamp_of(run: RunInfo, runs: list[RunInfo], video: bool = True) -> str:
     """What ``run``'s report is drawn from, among the store's ``runs``: it and its group's runs
-    (ids and latest change); a study run's report draws every point of the study."""
+    (ids and latest change); a study run's report draws every point of the study. A report
+    drawn without its video (``--no-video``) says so: it is not the report with one."""
     study = run.config.get("study")
     drawn = [r for r in runs if r.run_id == run.run_id or (run.group and r.group == run.group)
              or (study and r.config.get("study") == study)]
     return json.dumps({"runs": sorted(r.run_id for r in drawn),
-                       "updated_at": max(r.updated_at for r in drawn).isoformat()})
+                       "updated_at": max(r.updated_at for r in drawn).isoformat(), **({} if video else {"video": False})})
 
 
 def current(folder: Path, stamp: str) -> dict | None:

@@ -40,7 +40,7 @@ def run_summary(run: RunInfo, rollouts: list) -> dict:
 
 
 def build_report(store: RolloutStore, run: RunInfo, out: Path, runs: list[RunInfo] | None = None,
-                 on_file: Callable[[Path], None] | None = None) -> dict:
+                 on_file: Callable[[Path], None] | None = None, video: bool = True) -> dict:
     """Draw the report of ``run`` into ``out`` and stamp it (:mod:`evopolctl.report.stamp`);
     returns the summary document.
 
@@ -50,11 +50,15 @@ def build_report(store: RolloutStore, run: RunInfo, out: Path, runs: list[RunInf
         The store's runs, when the caller has them (the stamp names those the report draws).
     on_file
         Called with the path of each figure (and video) once it is written: progress.
+    video
+        Render the video of a walking run's best rollout (False: ``report --no-video``).
     """
+    from evopolctl.report.render import videos
+
     # the stamp of the store as it is before drawing: a rollout stored meanwhile redraws next time
-    stamp = stamp_of(run, store.list_runs() if runs is None else runs)
+    stamp = stamp_of(run, store.list_runs() if runs is None else runs, video)
     out.mkdir(parents=True, exist_ok=True)
-    with figures.watching(on_file or (lambda path: None)):
+    with figures.watching(on_file or (lambda path: None)), videos(video):
         summary = _draw(store, run, out)
     write_stamp(out, stamp)
     return summary

@@ -297,9 +297,10 @@ def baseline_runs(store: RolloutStore, run: RunInfo) -> dict[str, list[RunInfo]]
     return {"sweep": sweeps[-1:]} if sweeps else {}
 
 
-def walking_report(store: RolloutStore, run: RunInfo, params: WalkingTaskParams, out: Path,
-                   render: bool = True) -> tuple[list[tuple[str, str]], dict]:
-    """Draw a walking run's figures into ``out``; returns (index entries, summary additions)."""
+def walking_report(store: RolloutStore, run: RunInfo, params: WalkingTaskParams, out: Path) -> tuple[list[tuple[str, str]], dict]:
+    """Draw a walking run's figures (and the best rollout's video, unless the report is drawn
+    without, :func:`evopolctl.report.render.videos`) into ``out``; returns (index entries,
+    summary additions)."""
     from evopolctl.report import render as video
 
     rollouts = store.rollouts(run.run_id, told=True)
@@ -424,13 +425,12 @@ def walking_report(store: RolloutStore, run: RunInfo, params: WalkingTaskParams,
         entries.append(("comparison.png", "Evolving vs fixed resolution vs CMA-ES: best energy so far, mean +- std"))
         summary["comparison_savings"] = table
 
-    if render:
-        gif = out / "best.gif"
-        message = video.render_rollout(best_tr, gif)
-        if message is None:
-            written(gif)
-            entries.append(("best.gif", f"The best rollout ({found}), rendered offscreen"))
-        summary["video"] = message or str(gif.name)
+    gif = out / "best.gif"
+    message = video.render_rollout(best_tr, gif)
+    if message is None:
+        written(gif)
+        entries.append(("best.gif", f"The best rollout ({found}), rendered offscreen"))
+    summary["video"] = message or str(gif.name)
     return entries, summary
 
 

@@ -76,9 +76,12 @@ def test_the_walking_figures_agree_with_summary_json_and_draw_what_they_name(run
     monkeypatch.chdir(walking_store)  # its default store
     monkeypatch.delenv("EVOPOL_DB", raising=False)
     out = tmp_path / "r"
-    code, _, err = run_cli("report", "2", "--out", str(out))
+    code, _, err = run_cli("report", "2", "--out", str(out), "--no-video")
     assert code == 0, err
     summary = json.loads((out / "summary.json").read_text())
+    # --no-video: every figure, no video, and the report says why
+    assert summary["video"] == "no video: drawn with --no-video" and not (out / "best.gif").exists()
+    assert "best.gif" not in (out / "index.html").read_text() and "joint_energy.png" in drawn
 
     # Fig. 10: one number per panel title, the legend's per joint those of summary.json
     initial, best = drawn["joint_energy.png"].axes[:2]

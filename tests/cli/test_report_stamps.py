@@ -46,6 +46,15 @@ def test_report_all_after_report_run_keeps_that_report_and_a_second_report_all_r
     assert mtimes(tmp_path / "reports" / "1") == drawn and mtimes(tmp_path / "reports" / "2") == second
 
 
+def test_a_report_drawn_without_its_video_is_current_only_for_another_without(run_cli, two_runs, tmp_path):
+    out = tmp_path / "all"
+    assert run_cli("report", "--all", "--no-video", "--out", str(out), "--db", two_runs)[0] == 0
+    code, _, err = run_cli("report", "--all", "--no-video", "--out", str(out), "--db", two_runs)
+    assert code == 0 and err.count(": current") == 2 and ": drawn" not in err
+    code, _, err = run_cli("report", "--all", "--out", str(out), "--db", two_runs)
+    assert code == 0 and err.count(": drawn") == 2
+
+
 @pytest.mark.slow
 def test_a_changed_run_is_redrawn_and_force_redraws_every_report(run_cli, two_runs, tmp_path):
     out = tmp_path / "all"

@@ -81,7 +81,7 @@ def test_every_store_of_main_reads_reports_and_resumes_or_refuses_in_one_line(co
         assert code == 0 if name.startswith("walking") else "no traces" in stderr, stderr
         if name == "walking-interrupted":  # drawn as walking-finished is (a walking report takes ~20 s)
             continue
-        assert run_cli("report", str(run_id), "--db", db, "--out", str(tmp_path / f"report-{run_id}"))[0] == 0
+        assert run_cli("report", str(run_id), "--db", db, "--out", str(tmp_path / f"report-{run_id}"), "--no-video")[0] == 0
         summary = json.loads((tmp_path / f"report-{run_id}" / "summary.json").read_text())
         assert summary["n_rollouts"] > 0
     assert _result_or_refusal(run_cli, "study", "--db", db)[0] == 0

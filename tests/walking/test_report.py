@@ -105,11 +105,7 @@ def test_report_of_a_run_whose_first_rollout_was_aborted_counts_told_rollouts_on
         learn(store, store.get_run(run.run_id), experiment=exp, task=healthy)
         first = store.rollout(run.run_id, 0)
         assert first.status.value == "aborted" and first.executor == "test bench"
-    render.BACKENDS = ("no-such-gl",)
-    try:
-        main(["report", str(run.run_id), "--db", db, "--out", str(tmp_path / "r")])
-    finally:
-        render.BACKENDS = ("egl", "osmesa")
+    main(["report", str(run.run_id), "--db", db, "--out", str(tmp_path / "r"), "--no-video"])
     summary = json.loads((tmp_path / "r" / "summary.json").read_text())
     assert summary["n_aborted"] == 1 and summary["n_rollouts"] == exp.learner.n_rollouts + 1
     if kind == "walking":

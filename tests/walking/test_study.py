@@ -259,7 +259,7 @@ def study_report(study_db, tmp_path_factory):
 
     with pytest.MonkeyPatch.context() as mp:
         mp.setattr(study_figures, "save_figure", save)
-        main(["report", "1", "--db", str(study_db), "--out", str(out)])  # returns: exit 0
+        main(["report", "1", "--db", str(study_db), "--out", str(out), "--no-video"])  # returns: exit 0
     return out, drawn
 
 
