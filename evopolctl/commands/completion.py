@@ -13,10 +13,10 @@ from evopolctl.errors import EvopolError
 
 
 def _runs(ctx: typer.Context) -> list:
-    from evopolctl.store.store import RolloutStore
+    from evopolctl.commands.common import store_at
 
     try:
-        with RolloutStore(ctx.params.get("db"), create=False) as store:
+        with store_at(ctx.params.get("db")) as store:
             return store.list_runs()
     except (EvopolError, OSError):
         return []

@@ -16,7 +16,7 @@ from functools import cache, lru_cache
 
 import numpy as np
 
-from evopolctl.coman import GEOMETRY, Inertial, LegGeometry, Side, leg_inertials, payload_inertial, waist_inertial
+from evopolctl.coman import GEOMETRY, Inertial, Side, leg_inertials, payload_inertial, waist_inertial
 from evopolctl.errors import GaitError
 from evopolctl.gait.ik import LEG_LINKS, check_joint_limits, leg_chain, leg_trig
 
@@ -143,8 +143,9 @@ def _native():
 
 
 @lru_cache(maxsize=16)
-def _body(body: MassModel, knee_min: float, g: LegGeometry = GEOMETRY) -> _Body:
+def _body(body: MassModel, knee_min: float) -> _Body:
     # each constant as leg_trig and _com_of compute it, so that the C rounds as they do
+    g = GEOMETRY
     l1, l2 = g.thigh, g.shank
     return _Body(thigh=l1, shank=l2, thigh2=l1**2, shank2=l2**2, knee_den=2 * l1 * l2,
                  d_max=float(np.sqrt(l1**2 + l2**2 + 2 * l1 * l2 * np.cos(knee_min))), d_min=abs(l1 - l2),
