@@ -5,6 +5,7 @@ narrows the list."""
 
 from __future__ import annotations
 
+import signal
 import subprocess
 import sys
 import time
@@ -15,6 +16,8 @@ pytest.importorskip("selenium", reason="the browser tests drive chromium through
 
 from selenium.webdriver.common.by import By  # noqa: E402
 from selenium.webdriver.support.ui import WebDriverWait  # noqa: E402
+
+from evopolctl.limits import MAX_ITERATIONS  # noqa: E402
 
 from .conftest import cli, console_errors, experiment, serving  # noqa: E402
 
@@ -42,12 +45,14 @@ def longest_wait(changes: list[tuple[float, object]]) -> float:
 def test_the_dashboard_follows_a_learn_as_it_writes(browser, tmp_path):
     db = str(tmp_path / "store.db")
     cli("learn", str(experiment(tmp_path, 20, "short")), "--db", db)  # run 1, finished before
-    long_run = experiment(tmp_path, 4000, "long")  # run 2: about 20 s of rollouts here
+    # run 2 learns until the test stops it: a fixed count ended too soon on a faster machine
+    long_run = experiment(tmp_path, MAX_ITERATIONS, "long")
     with serving(db) as (url, _):
         browser.get(url)
         browser.execute_script("window.notReloaded = true")
         learn = subprocess.Popen([sys.executable, "-m", "evopolctl.cli", "learn", str(long_run), "--db", db],
-                                 stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+                                 stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True,
+                                 preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
         try:
             cell = "const c = document.querySelector('tr[data-run=\"2\"] .n_rollouts'); return c && Number(c.textContent)"
             WebDriverWait(browser, 30, 0.1).until(lambda d: d.execute_script(cell))  # listed, with rollouts
@@ -61,6 +66,7 @@ def test_the_dashboard_follows_a_learn_as_it_writes(browser, tmp_path):
             points = "const p = document.getElementById('plot-reward'); return p.data ? p.data[0].x.length : 0"
             WebDriverWait(browser, 30, 0.1).until(lambda d: d.execute_script(points))
             grown = watch(browser, points, 5, learn)
+            assert learn.poll() is None, "the learn ended before the test stopped it"
             assert len(grown) >= 3 and longest_wait(grown) < 2.0, grown
             for plot in ("plot-headline", "plot-knots", "plot-policy"):
                 WebDriverWait(browser, 30, 0.1).until(
@@ -68,8 +74,10 @@ def test_the_dashboard_follows_a_learn_as_it_writes(browser, tmp_path):
                                                "return p.data && p.data.length && p.data[0].x.length"))
             assert browser.find_elements(By.CSS_SELECTOR, "#plot-reward .main-svg")  # drawn, not only given data
         finally:
-            _, errors = learn.communicate(timeout=300)
-        assert learn.returncode == 0, errors  # the reader never locked the writer out
+            learn.send_signal(signal.SIGINT)  # Ctrl-C: a clean stop
+            _, errors = learn.communicate(timeout=120)
+        assert learn.returncode == 130, errors  # stopped by us, never by a lock the reader held
+        assert "locked" not in errors, errors
 
         browser.find_element(By.ID, "rollout").clear()
         browser.find_element(By.ID, "rollout").send_keys("7\n")
