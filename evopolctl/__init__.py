@@ -23,7 +23,7 @@ _LAZY = {
     "search_runs": "evopolctl.api",
     "compare": "evopolctl.api",
     "Outcome": "evopolctl.execution",
-    "RolloutStatus": "evopolctl.execution",
+    "RolloutStatus": "evopolctl.status",
     "Task": "evopolctl.tasks.base",
     "RolloutAborted": "evopolctl.errors",
     "BadInput": "evopolctl.errors",

@@ -132,9 +132,30 @@ def _main(version: Annotated[bool, typer.Option("--version", callback=_version, 
     _debug = debug
 
 
+#: Set by the shell while it completes a word (``--install-completion``'s script).
+COMPLETE_VAR = "_EVOPOLCTL_COMPLETE"
+
+
+def _complete_with_raw_words() -> None:
+    """While the shell completes a word, keep the values typed so far as the words they are.
+
+    Completion parses the line only to find the command and the words before the cursor;
+    typer's coercion of them would import pydantic (about a third of a Tab's time) for values
+    no completion reads but as words (``--db``)."""
+    from typer.core import _TyperParameter
+
+    typed = _TyperParameter.process_value
+
+    def process_value(self: _TyperParameter, ctx: click.Context, value: object) -> object:
+        return value if ctx.resilient_parsing else typed(self, ctx, value)
+
+    _TyperParameter.process_value = process_value
+
 
 def main(argv: list[str] | None = None) -> None:
     """Console entry point: runs the app and maps the project's errors to exit codes."""
+    if os.environ.get(COMPLETE_VAR):
+        _complete_with_raw_words()
     try:
         # Without standalone mode, typer returns the code of a typer.Exit instead of exiting.
         code = app(args=argv, prog_name="evopolctl", standalone_mode=False)

@@ -41,7 +41,6 @@ __all__ = [
 TABLES = ("learner", "schedule", "task")
 
 
-
 class LearnerParams(StrictParams):
     """PoWER settings (the paper's reference values as defaults)."""
 
@@ -103,14 +102,6 @@ class ScheduleParams(StrictParams):
         if self.kind is ScheduleKind.LADDER and not self.ladder:
             raise ValueError("kind = \"ladder\" needs at least one [[schedule.ladder]] step")
         return self
-
-
-
-
-
-
-
-
 
 
 def _task_union() -> object:

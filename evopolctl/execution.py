@@ -1,4 +1,4 @@
-"""One execution path: the executor protocol, the outcome of a rollout, its status, and
+"""One execution path: the executor protocol, the outcome of a rollout, and
 :func:`measure`, which turns the measured channels of a walk into traces and metrics.
 
 Both executors of a gait pattern, the MuJoCo model (:class:`evopolctl.sim.executor.MujocoExecutor`)
@@ -13,35 +13,19 @@ import it without MuJoCo.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from enum import Enum
 from typing import TYPE_CHECKING, Any, Mapping, Protocol
 
 import numpy as np
 
 from evopolctl.coman import JOINT_NAMES, SEA_JOINTS, SEA_STIFFNESS, Side
 from evopolctl.energy import EnergyVariant, walking_energy
+from evopolctl.status import RolloutStatus
 
 if TYPE_CHECKING:
     from evopolctl.gait.pattern import GaitPattern
 
 #: Below this total vertical foot force, N, no ZMP is measured (the sample's ZMP is NaN).
 MIN_SUPPORT_FORCE = 1.0
-
-
-class RolloutStatus(str, Enum):
-    """How a rollout ended; each word has one meaning, everywhere (store, tasks, docs).
-
-    - ``ok``: executed to its end, judged, told to the learner with its reward.
-    - ``failed``: the policy's doing (a fall, an unplannable or unsafe gait, a limit reached,
-      a pattern the operator skipped): told to the learner with the task's low failure reward.
-    - ``aborted``: not the policy's doing (the robot's link dropped, telemetry lost, an e-stop,
-      the operator stopped the run): stored with its reason, never told; the run stops and
-      ``resume`` asks for the same rollout again.
-    """
-
-    OK = "ok"
-    ABORTED = "aborted"
-    FAILED = "failed"
 
 
 @dataclass(frozen=True)

@@ -16,11 +16,11 @@ from evopolctl.commands.common import (
     store_at, writable,
 )
 from evopolctl.commands.completion import complete_group, complete_run
-from evopolctl.config import MAX_ROLLOUTS, TASK_KINDS
 from evopolctl.errors import BadInput
 from evopolctl.export import ExportFormat, TraceFormat, export, export_traces
 from evopolctl.jsondoc import dumps
-from evopolctl.search import parse, run_docs, search
+from evopolctl.kinds.base import kind_names
+from evopolctl.limits import MAX_ROLLOUTS
 from evopolctl.store.domain import RunStatus
 
 if TYPE_CHECKING:
@@ -31,6 +31,14 @@ rollouts_app = typer.Typer(help="List and inspect the rollouts of a run, and wri
                            no_args_is_help=True)
 
 RunArg = Annotated[str, typer.Argument(help="Run id or name.", autocompletion=complete_run)]
+
+
+def _record(store: RolloutStore, run) -> dict:
+    """runs show's record of ``run`` (evopolctl.search reads the task kinds: imported here, not
+    when completion or --help loads this module)."""
+    from evopolctl.search import run_docs
+
+    return run_docs(store, [run])[0]
 
 
 def _show(doc: dict, as_json: bool) -> None:
@@ -137,7 +145,7 @@ RUN_COLUMNS = (
 @runs_app.command("list")
 def runs_list(
     status: Annotated[list[RunStatus] | None, typer.Option(help="Only runs with this status (repeat for several).")] = None,
-    task: Annotated[str | None, typer.Option(help=f"Only runs of this task: {', '.join(TASK_KINDS)}.")] = None,
+    task: Annotated[str | None, typer.Option(help=f"Only runs of this task: {', '.join(kind_names())}.")] = None,
     group: Annotated[str | None, typer.Option(help="Only the runs of this comparison group.", autocompletion=complete_group)] = None,
     tag: Annotated[list[str] | None, typer.Option(help="Only runs tagged KEY=VALUE (repeat: all of them).")] = None,
     name: Annotated[str | None, typer.Option(help="Only runs whose name matches this shell pattern ('walk*').")] = None,
@@ -149,6 +157,8 @@ def runs_list(
     as_json: JsonOpt = False,
 ) -> None:
     """The runs in the store, oldest first (or --sort), with their variant, group and best in the task's units (filters combine)."""
+    from evopolctl.search import parse, search
+
     chosen = output_format(fmt, as_json)
     tags = _key_values(tag or [], "--tag")
     moment = None if since is None else parse_since(since)
@@ -164,7 +174,7 @@ def runs_list(
 def runs_show(run: RunArg, db: DbOpt = None, as_json: JsonOpt = False) -> None:
     """One run: status, progress, best rollout, resolution, group, tags, where it came from."""
     with store_at(db) as store:
-        _show(run_docs(store, [store.get_run(run)])[0], as_json)
+        _show(_record(store, store.get_run(run)), as_json)
 
 
 @runs_app.command("delete")
@@ -198,7 +208,7 @@ def runs_rename(run: RunArg, new: Annotated[str, typer.Argument(help="The new na
         info = store.get_run(run)
         renamed = store.rename_run(info.run_id, new)
         if as_json:
-            print_json(run_docs(store, [renamed])[0])
+            print_json(_record(store, renamed))
     if not as_json:
         err.print(f"run {renamed.run_id}: {info.name} -> {renamed.name}")
 
@@ -219,7 +229,7 @@ def runs_note(run: RunArg, text: Annotated[str, typer.Argument(help='The note (f
     with store_at(db) as store:
         noted = store.note_run(store.get_run(run).run_id, text)
         if as_json:
-            print_json(run_docs(store, [noted])[0])
+            print_json(_record(store, noted))
     if not as_json:
         err.print(f"run {noted.run_id} ({noted.name}) note: {noted.note or 'none'}")
 
@@ -234,7 +244,7 @@ def runs_untag(run: RunArg, keys: Annotated[list[str], typer.Argument(help="Keys
 
 def _tags_done(store: RolloutStore, info, as_json: bool) -> None:
     if as_json:
-        print_json(run_docs(store, [info])[0])
+        print_json(_record(store, info))
     else:
         err.print(f"run {info.run_id} ({info.name}) tags: {_tags_text(info.tags) or 'none'}")
 

@@ -13,6 +13,7 @@ experiment file never imports MuJoCo, SciPy or matplotlib.
 
 from __future__ import annotations
 
+import functools
 import importlib
 import math
 from dataclasses import dataclass
@@ -23,6 +24,16 @@ from evopolctl.limits import MIN_KNOTS
 #: Called with each newly registered kind (the experiment model rebuilds its union of tasks).
 _LISTENERS: list[Callable[["TaskKind"], None]] = []
 _KINDS: dict[str, "TaskKind"] = {}
+#: The built-in kinds, in their order, and the module that registers each: imported on the
+#: registry's first use, so naming the kinds (a command's help, completion) imports none of
+#: them (the walking kind's table imports numpy).
+BUILT_IN: dict[str, str] = {
+    "function": "evopolctl.kinds.function",
+    "obstacles": "evopolctl.kinds.obstacles",
+    "walking": "evopolctl.kinds.walking",
+    "python": "evopolctl.kinds.user",
+    "gymnasium": "evopolctl.kinds.user",
+}
 
 
 @dataclass(frozen=True)
@@ -158,16 +169,26 @@ def on_register(listener: Callable[[TaskKind], None]) -> None:
     _LISTENERS.append(listener)
 
 
+@functools.cache
+def _load_built_in() -> None:
+    for module in dict.fromkeys(BUILT_IN.values()):
+        importlib.import_module(module)
+
+
 def kinds() -> tuple[TaskKind, ...]:
-    """Every registered kind, in the order registered."""
-    return tuple(_KINDS.values())
+    """Every registered kind: the built-in ones first, in :data:`BUILT_IN`'s order (whichever
+    module was imported first), then the others in the order registered."""
+    _load_built_in()
+    return tuple({**{name: _KINDS[name] for name in BUILT_IN}, **_KINDS}.values())
 
 
 def kind_names() -> tuple[str, ...]:
-    return tuple(_KINDS)
+    """The names of :func:`kinds`, without importing a built-in kind's module."""
+    return tuple(dict.fromkeys([*BUILT_IN, *_KINDS]))
 
 
 def kind_of(name: str) -> TaskKind | None:
     """The kind registered as ``name`` (a run's ``task``), or None for a kind this evopolctl
     does not have (a stored run of a kind registered elsewhere)."""
+    _load_built_in()
     return _KINDS.get(name)

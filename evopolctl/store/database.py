@@ -20,6 +20,7 @@ from sqlalchemy.engine import URL, make_url
 from sqlalchemy.exc import ArgumentError, NoSuchModuleError, SQLAlchemyError
 
 from evopolctl.errors import SchemaVersionError, StoreInputError
+from evopolctl.store.location import DEFAULT_DB, ENV_VAR, URL_SCHEME, given_db, sqlite_file  # noqa: F401 (DEFAULT_DB: re-exported)
 
 if TYPE_CHECKING:
     from alembic.config import Config
@@ -27,10 +28,6 @@ if TYPE_CHECKING:
 # alembic is imported where it is used: opening a store at the current schema, what every
 # command does, needs only HEAD_REVISION and one SELECT (alembic's import alone takes 0.5 s).
 
-#: The default database, relative to the current directory.
-DEFAULT_DB = "runs/evopol.db"
-#: The environment variable that names the database when ``--db`` is not given.
-ENV_VAR = "EVOPOL_DB"
 #: alembic's version table, named so it cannot collide with another tool's in a shared database.
 VERSION_TABLE = "evopolctl_alembic_version"
 #: How long a SQLite connection waits for another writer's lock before giving up.
@@ -45,7 +42,6 @@ WAL_CHECKPOINT_PAGES = 16384
 HEAD_REVISION = "0006"
 
 MIGRATIONS = Path(__file__).with_name("migrations")
-_URL_SCHEME = re.compile(r"^[A-Za-z][A-Za-z0-9+.\-]*://")
 _PASSWORD = re.compile(r"^([A-Za-z][A-Za-z0-9+.\-]*://[^/:@]*:)[^/]*@")
 
 
@@ -63,11 +59,9 @@ def resolve_url(db: str | None) -> str:
 
 
 def _url(db: str | None) -> URL:
-    if db is None:
-        db = os.environ.get(ENV_VAR) or DEFAULT_DB
-    if not db.strip():
-        raise StoreInputError("the database path or URL is empty")
-    if _URL_SCHEME.match(db):
+    db = given_db(db)
+    path = sqlite_file(db)
+    if path is None:
         try:
             url = make_url(db)
         except (ArgumentError, ValueError) as exc:  # ValueError: a port that is not a number
@@ -77,7 +71,6 @@ def _url(db: str | None) -> URL:
             raise StoreInputError(f"--db {mask_password(db)}: an in-memory SQLite database keeps nothing after the command; "
                                   "give a file (a path or sqlite:///PATH)")
         return url
-    path = os.path.abspath(os.path.expanduser(db))
     try:
         os.stat(path)
     except OSError as exc:
@@ -91,7 +84,7 @@ def _url(db: str | None) -> URL:
 
 def mask_password(db: str) -> str:
     """A ``--db`` value fit to print: a URL's password replaced by ``***`` (a path unchanged)."""
-    if not _URL_SCHEME.match(db):
+    if not URL_SCHEME.match(db):
         return db
     try:
         url = make_url(db)

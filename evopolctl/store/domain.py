@@ -12,7 +12,7 @@ from datetime import datetime
 from enum import Enum
 from typing import TYPE_CHECKING, Any
 
-from evopolctl.execution import RolloutStatus
+from evopolctl.status import RolloutStatus
 
 if TYPE_CHECKING:  # the arrays' type only
     import numpy as np

@@ -41,8 +41,7 @@ def test_version_and_help_import_no_command_module(argv):
 
 def test_completing_a_command_name_imports_no_command_module():
     out, heavy = imported_by(env={"_EVOPOLCTL_COMPLETE": "complete_bash", "COMP_WORDS": "evopolctl ru", "COMP_CWORD": "1"})
-    # typer's own completion code imports pydantic (typer/_adapters.py); nothing of ours is loaded
-    assert [m for m in heavy if not m.startswith("pydantic")] == [], heavy
+    assert heavy == [], heavy
     assert out.split() == ["runs"], out
 
 
@@ -53,10 +52,18 @@ def test_a_command_loads_its_module_when_it_runs_and_the_store_only_when_it_read
     assert "sqlalchemy" in heavy
 
 
-def test_completing_inside_a_command_needs_no_sqlalchemy():
+def test_completing_inside_a_command_loads_only_that_command_and_nothing_heavy():
     out, heavy = imported_by(env={"_EVOPOLCTL_COMPLETE": "complete_bash", "COMP_WORDS": "evopolctl runs sh", "COMP_CWORD": "2"})
-    assert "evopolctl.commands.inspect" in heavy and not any(m.startswith("sqlalchemy") for m in heavy), heavy
+    # typer's coercion (pydantic) is skipped while completing; the task kinds are named, not imported
+    assert [m for m in heavy if m.split(".")[0] in {"numpy", "scipy", "sqlalchemy", "pydantic", "mujoco"}] == [], heavy
+    assert "evopolctl.commands.inspect" in heavy
     assert out.split() == ["show"], out
+
+
+def test_completing_an_option_s_value_still_offers_its_choices():
+    out, heavy = imported_by(env={"_EVOPOLCTL_COMPLETE": "complete_bash", "COMP_WORDS": "evopolctl runs list --status f",
+                                  "COMP_CWORD": "4"})
+    assert out.split() == ["finished", "failed"] and "pydantic" not in heavy, (out, heavy)
 
 
 def test_the_command_table_says_what_each_command_says_and_lists_every_command():
@@ -71,3 +78,17 @@ def test_the_command_table_says_what_each_command_says_and_lists_every_command()
     assert sorted(group.commands) == sorted(cli.COMMANDS)
     for name, (_, text) in cli.COMMANDS.items():
         assert cli.load_command(name).get_short_help_str(limit=10_000) == text, name
+
+
+def test_completing_a_run_id_reads_a_sqlite_store_without_sqlalchemy(tmp_path):
+    from evopolctl.store import RolloutStore
+
+    db = str(tmp_path / "store.db")
+    with RolloutStore(db) as store:
+        store.create_run(name="walk-a", task="function", config={"study": "st"}, config_hash="a", seed=0)
+        store.create_run(name="walk-b", task="function", config={}, config_hash="b", seed=1)
+    env = {"_EVOPOLCTL_COMPLETE": "complete_bash", "EVOPOL_DB": db}
+    out, heavy = imported_by(env={**env, "COMP_WORDS": "evopolctl runs show walk-", "COMP_CWORD": "3"})
+    assert out.split() == ["walk-a", "walk-b"] and [m for m in heavy if m.startswith(("sqlalchemy", "numpy"))] == [], heavy
+    out, _ = imported_by(env={**env, "COMP_WORDS": "evopolctl study ", "COMP_CWORD": "2"})
+    assert out.split() == ["st"]

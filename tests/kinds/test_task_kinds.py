@@ -41,6 +41,17 @@ def test_every_built_in_kind_says_what_the_rest_of_evopolctl_asks_of_it():
 
 
 @pytest.mark.slow
+def test_the_kinds_are_named_without_importing_them_and_listed_in_one_order_whichever_loads_first():
+    probe = ("import sys; from evopolctl.kinds import kind_names; names = kind_names(); "
+             "assert 'numpy' not in sys.modules and 'evopolctl.kinds.walking' not in sys.modules, sorted(sys.modules); "
+             "import evopolctl.kinds.user, evopolctl.kinds.walking; from evopolctl.kinds import kinds; "
+             "import json; print(json.dumps([names, [k.name for k in kinds()]]))")
+    proc = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 0, proc.stderr
+    named, listed = json.loads(proc.stdout)
+    assert named == listed == ["function", "obstacles", "walking", "python", "gymnasium"]
+
+
 def test_a_new_task_kind_is_one_module_that_learns_compares_lists_and_reports(tmp_path):
     db = f"sqlite:///{tmp_path / 'tiny.db'}"
     exp = tmp_path / "tiny.toml"
