@@ -3,8 +3,9 @@
 The policy is two open splines, x(s) and y(s) on s in [0, 1]. The path is pinned to the start
 by a blend that fades out along s, p(s) = spline(s) + (1 - s) (start - spline(0)), so every
 rollout starts at ``start`` while its shape and end stay free. The path is followed sample by
-sample and stops at the last point before it enters an obstacle or leaves the unit square;
-the reward is exp(-k * distance from that point to the goal).
+sample, in straight segments, and stops at the last point before a segment touches an obstacle
+(a corner cut between two samples too) or a point leaves the unit square; the reward is
+exp(-k * distance from that point to the goal).
 """
 
 from __future__ import annotations
@@ -24,20 +25,49 @@ def path_points(policies: tuple[SplinePolicy, SplinePolicy], start: np.ndarray, 
     return raw + (1.0 - s)[:, None] * offset
 
 
+def segments_hit(points: np.ndarray, rects: np.ndarray) -> np.ndarray:
+    """Whether each straight segment between consecutive points touches an obstacle.
+
+    A segment that cuts an obstacle's corner between two samples outside it hits it too
+    (Liang-Barsky clipping of every segment against every rectangle).
+
+    Parameters
+    ----------
+    points : array (n, 2)
+    rects : array (m, 4) of x0, y0, x1, y1
+
+    Returns
+    -------
+    array (n - 1,) of bool
+    """
+    start, step = points[:-1, None, :], np.diff(points, axis=0)[:, None, :]  # (n-1, 1, 2)
+    lo, hi = rects[None, :, :2], rects[None, :, 2:]  # (1, m, 2)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        a, b = (lo - start) / step, (hi - start) / step
+    parallel = step == 0.0
+    # an axis the segment does not move along admits all of it, or none of it
+    enter = np.where(parallel, np.where((start >= lo) & (start <= hi), -np.inf, np.inf), np.minimum(a, b))
+    leave = np.where(parallel, np.where((start >= lo) & (start <= hi), np.inf, -np.inf), np.maximum(a, b))
+    t0 = np.maximum(enter.max(axis=2), 0.0)
+    t1 = np.minimum(leave.min(axis=2), 1.0)
+    return (t0 <= t1).any(axis=1)
+
+
 def first_blocked(points: np.ndarray, rects: np.ndarray) -> int | None:
-    """Index of the first point inside an obstacle or outside the unit square, or None.
+    """Index of the first point that cannot be reached, or None: a point outside the unit
+    square, or inside an obstacle, or the end of the first segment that touches one.
 
     Parameters
     ----------
     points : array (n, 2)
     rects : array (m, 4) of x0, y0, x1, y1
     """
-    outside = np.any((points < 0.0) | (points > 1.0), axis=1)
+    blocked = np.any((points < 0.0) | (points > 1.0), axis=1)
     if rects.size:
         x, y = points[:, :1], points[:, 1:]
-        inside = (x >= rects[:, 0]) & (x <= rects[:, 2]) & (y >= rects[:, 1]) & (y <= rects[:, 3])
-        outside |= inside.any(axis=1)
-    hits = np.flatnonzero(outside)
+        blocked |= ((x >= rects[:, 0]) & (x <= rects[:, 2]) & (y >= rects[:, 1]) & (y <= rects[:, 3])).any(axis=1)
+        blocked[1:] |= segments_hit(points, rects)
+    hits = np.flatnonzero(blocked)
     return int(hits[0]) if hits.size else None
 
 
