@@ -10,7 +10,9 @@ give the same results:
   PostgreSQL. A rollout of experiment 1 costs ~50 us, so this comparison is bound by the
   learner and the store's commits; with workers, the parent only commits;
 - the walking comparison of runs/walking-short.toml (2 seeds x fixed/evolving, 8 rollouts
-  per run) on SQLite, where the rollouts (MuJoCo) dominate.
+  per run) on SQLite, where the rollouts (MuJoCo) dominate but the workers' start-up weighs;
+- the walking comparison of runs/walking-sim.toml cut to 30 rollouts per run (2 seeds x
+  fixed/evolving, 120 full walks), where the start-up is paid once for a minute of rollouts.
 
 Each comparison runs in a fresh process, timed with its CPU seconds (its own, and with all its
 workers'): with workers the parent is the store's only writer, so on two idle cores 2 workers
@@ -149,6 +151,10 @@ def main() -> None:
         both(f"compare_function_{args.seeds}_seeds_sqlite", (str(folder / "w1.db"), str(folder / "w2.db")), args.seeds)
         both("compare_walking_2_seeds_sqlite", (str(folder / "k1.db"), str(folder / "k2.db")), 2,
              RUNS / "walking-short.toml")
+        longer = folder / "walking-sim-30.toml"
+        longer.write_text((RUNS / "walking-sim.toml").read_text().replace("n_iter = 179", "n_iter = 29", 1))
+        both("compare_walking_sim_30_rollouts_2_seeds_sqlite", (str(folder / "s1.db"), str(folder / "s2.db")), 2,
+             longer)
         out["rollouts_per_s"] = {"sqlite": rollouts_per_second(str(folder / "rate.db"))}
     if args.postgres:
         dbs = [fresh_postgres(args.postgres, f"evopol_bench_{i}") for i in range(3)]

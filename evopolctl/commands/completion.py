@@ -13,6 +13,7 @@ from __future__ import annotations
 import json
 import os
 import sqlite3
+from contextlib import closing
 from pathlib import Path
 from typing import NamedTuple
 
@@ -33,7 +34,7 @@ class _Run(NamedTuple):
 def _sqlite_runs(path: str) -> list[_Run]:
     if not os.path.isfile(path):
         return []
-    with sqlite3.connect(f"{Path(path).as_uri()}?mode=ro", uri=True, timeout=1.0) as connection:
+    with closing(sqlite3.connect(f"{Path(path).as_uri()}?mode=ro", uri=True, timeout=1.0)) as connection:
         rows = connection.execute("SELECT id, name, task, group_name, config FROM runs ORDER BY id").fetchall()
     return [_Run(i, name, task, group, json.loads(config).get("study")) for i, name, task, group, config in rows]
 
