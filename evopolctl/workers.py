@@ -114,18 +114,22 @@ def _sendable(exc: BaseException) -> BaseException:
 
 
 def _worker_main(conn, lifeline, initializer: Callable | None, initargs: tuple) -> None:
-    """A local worker: run the jobs the parent sends, sending every value back as it comes."""
+    """A local worker: run the jobs the parent sends, sending every value back as it comes.
+
+    An idle or stopping worker returns, so multiprocessing's exit runs its finalizers (a
+    semaphore that numcodecs' Blosc made is released, not left to the resource tracker's
+    "leaked semaphore" warning); only one busy when its parent goes ends at once."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C is the parent's to handle: it stops us
     busy, stopping = threading.Event(), threading.Event()
 
     def watch() -> None:
-        # A message asks us to stop after the step in hand; EOF means the parent is gone.
+        # A message asks us to stop after the step in hand. EOF: the parent closed us (our
+        # conn too, so an idle worker's recv ends) or died.
         try:
             lifeline.recv()
         except (EOFError, OSError):
-            os._exit(0)
-        if not busy.is_set():
-            os._exit(0)
+            if busy.is_set():
+                os._exit(0)
         stopping.set()
 
     threading.Thread(target=watch, daemon=True, name="lifeline").start()
@@ -135,7 +139,14 @@ def _worker_main(conn, lifeline, initializer: Callable | None, initargs: tuple) 
             initializer(*initargs)
         except Exception as exc:
             failure = _sendable(exc)
-    while True:
+    def send(kind: str, value: Any) -> bool:
+        try:
+            conn.send((kind, value))
+            return True
+        except OSError:  # the parent closed us while we computed
+            return False
+
+    while not stopping.is_set():
         try:
             job, args = conn.recv()
         except (EOFError, OSError):
@@ -149,16 +160,15 @@ def _worker_main(conn, lifeline, initializer: Callable | None, initargs: tuple) 
                 try:
                     value = next(values)
                 except StopIteration as end:
-                    conn.send(("done", end.value))
+                    sent = send("done", end.value)
                     break
-                conn.send(("item", value))
-                if stopping.is_set():
-                    os._exit(0)
+                if not send("item", value) or stopping.is_set():
+                    return
         except Exception as exc:
-            conn.send(("error", _sendable(exc)))
+            sent = send("error", _sendable(exc))
+        if not sent:
+            return
         busy.clear()
-        if stopping.is_set():
-            os._exit(0)
 
 
 # ----------------------------------------------------------------------------------------
@@ -267,14 +277,14 @@ class LocalPool:
     def close(self) -> None:
         """End every worker now (what they compute is lost)."""
         for w in self._workers:
-            w.lifeline.close()  # the worker's watcher exits it
+            w.lifeline.close()  # a busy worker's watcher ends it now
+            w.conn.close()  # an idle one's recv ends: it returns
         deadline = time.monotonic() + STOP_GRACE_S
         for w in self._workers:
             w.process.join(max(deadline - time.monotonic(), 0.0))
             if w.process.is_alive():
                 w.process.kill()
                 w.process.join()
-            w.conn.close()
         self._workers = []
 
     def __enter__(self) -> "LocalPool":

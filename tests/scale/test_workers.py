@@ -271,3 +271,20 @@ def cmdline(pid: int) -> str:
         return Path(f"/proc/{pid}/cmdline").read_bytes().replace(b"\0", b" ").decode(errors="replace")
     except (FileNotFoundError, ProcessLookupError, PermissionError):
         return ""
+
+
+def test_workers_that_stored_traces_end_cleanly_and_leave_no_semaphore_behind(tmp_path):
+    """Encoding traces (numcodecs' Blosc) makes a multiprocessing semaphore in each worker; a
+    worker that ends by returning releases it, where os._exit left it to the resource
+    tracker's "leaked semaphore objects" warning at the command's end."""
+    reach = Path(__file__).resolve().parents[2] / "examples" / "reach-task"
+    exp = tmp_path / "reach.toml"
+    exp.write_text((reach / "reach.toml").read_text().replace('entry = "reach"', 'entry = "evopolctl_reach:make_task"')
+                   .replace("n_iter = 30", "n_iter = 4"))
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(reach), os.environ.get("PYTHONPATH", "")])}
+    proc = subprocess.run([sys.executable, "-m", "evopolctl.cli", "compare", str(exp), "--seeds", "2", "--workers", "2",
+                           "--db", str(tmp_path / "c.db")], capture_output=True, text=True, timeout=300, env=env)
+    assert proc.returncode == 0, proc.stderr
+    assert "leaked" not in proc.stderr and "Warning" not in proc.stderr, proc.stderr
+    with RolloutStore(str(tmp_path / "c.db"), create=False) as store:
+        assert all(store.traces(r.run_id, 0) for r in store.list_runs())  # the workers did encode traces
