@@ -15,7 +15,7 @@ import sys
 from pathlib import Path
 
 HERE = Path(__file__).resolve().parent
-SCRIPTS = ["bench_speed.py", "bench_store.py", "bench_groups.py", "bench_learning.py", "bench_scaling.py", "bench_robot.py",
+SCRIPTS = ["bench_speed.py", "bench_store.py", "bench_trace_codecs.py", "bench_groups.py", "bench_learning.py", "bench_scaling.py", "bench_robot.py",
            "schedules.py", "bench_startup.py", "bench_serve.py"]
 QUICK = {"bench_speed.py", "bench_store.py", "bench_learning.py", "bench_robot.py"}  # those with a --quick option
 

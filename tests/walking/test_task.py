@@ -12,6 +12,7 @@ from evopolctl.errors import ConfigError, RolloutAborted
 from evopolctl.execution import RolloutStatus
 from evopolctl.loop import evaluate
 from evopolctl.policy import SplinePolicy
+from evopolctl.store.codec import decode_trace, encode_trace
 from evopolctl.tasks import make_task
 from evopolctl.tasks.walking import KEPT_TRACES, WalkingTask, cumulative_energy, heel_strikes
 
@@ -43,6 +44,22 @@ def test_stored_traces_are_downsampled_and_the_cumulative_energy_adds_up_to_the_
     cols = [JOINT_NAMES.index(j) for j in SAGITTAL_JOINTS]
     total = tr["energy_cumulative"][-1, cols].sum() / short_params.gait.n_cycles
     assert total == pytest.approx(outcome.metrics["energy_per_cycle"], rel=1e-5)  # the no-regeneration total, booked per drive
+
+
+def test_a_walking_rollouts_traces_are_stored_at_float32_bit_exact_and_over_2_3_times_smaller(nominal):
+    # The precision is the task's choice (float32, t float64); the store keeps what it is given
+    # to the bit. Today's codec stores this rollout's traces 2.49x smaller than the arrays;
+    # Blosc of the values without their second differences, 1.88x.
+    traces = nominal[2].traces
+    assert {v.dtype.str for k, v in traces.items() if v.dtype.kind == "f" and k != "t"} == {"<f4"}
+    assert traces["t"].dtype == np.float64
+    stored = 0
+    for name, array in traces.items():
+        t = encode_trace(name, array)
+        decoded = decode_trace(name, t.dtype, t.shape, t.codec, t.data, t.checksum)
+        assert decoded.dtype == array.dtype and decoded.tobytes() == array.tobytes(), name
+        stored += len(t.data)
+    assert sum(a.nbytes for a in traces.values()) > 2.3 * stored
 
 
 def test_cumulative_energy_books_only_the_window_and_drops_regeneration():
