@@ -9,8 +9,8 @@ CPU ms (the best of 3):
 
 1. ``today``: ``codec.encode_trace``, as ``record()`` stores them, trace by trace.
 2. ``lossless``: the same values (their bit patterns as integers, channel by channel) under
-   other transforms and compressors: Blosc zstd levels 1 to 5 of the first, second or third
-   differences, and xz (``lzma``, preset 6) of the byte-shuffled second and third differences,
+   other transforms and compressors: Blosc zstd levels 1 to 5 of the values themselves or of
+   their first, second or third differences, and xz (``lzma``, preset 6) of the byte-shuffled second and third differences,
    slow, as a bound on what a general-purpose compressor finds in these values.
 3. ``precision``: the float values rounded to a step, as integers, their second differences
    under Blosc zstd 1: each channel to float32's relative step of its largest value (2**-24
@@ -20,7 +20,8 @@ CPU ms (the best of 3):
 Integer and bool traces are encoded as today in every variant. Each is also given as MB per
 180-rollout run: 180 times the traces plus the store's other bytes per rollout (the file's
 growth per rollout less the trace blobs, measured on this store; where they go, table by
-table, from SQLite's ``dbstat``, is printed first). Figures are printed and merged into
+table, from SQLite's ``dbstat``, is printed first, then per float trace the median bits of
+its second differences, ``log2(1 + |d|)`` of the bit patterns', and its bytes stored today). Figures are printed and merged into
 benchmarks/results.json under "trace_codecs".
 """
 
@@ -160,13 +161,28 @@ def absolute(step: float) -> Callable[[np.ndarray], float]:
 def variants() -> dict[str, dict[str, Callable[[np.ndarray], int]]]:
     zstd = {level: Blosc(cname="zstd", clevel=level, shuffle=Blosc.SHUFFLE).encode for level in range(1, 6)}
     lossless = {f"zstd {level}, differences x{order}": partial(lossless_size, order=order, compress=codec)
-                for level, codec in zstd.items() for order in (1, 2, 3)}
+                for level, codec in zstd.items() for order in (0, 1, 2, 3)}
     lossless |= {f"xz 6, differences x{order}": partial(lossless_size, order=order, compress=xz) for order in (2, 3)}
     precision = {"float32 of each value (today)": partial(lossless_size, order=2, compress=zstd[1]),
                  "float32 step of each channel's largest value": partial(rounded_size, step_of=full_scale, compress=zstd[1])}
     precision |= {f"absolute step {step:g}": partial(rounded_size, step_of=absolute(step), compress=zstd[1]) for step in STEPS}
     return {"today": {"codec.encode_trace": lambda a: len(encode_trace("trace", a).data)},
             "lossless": lossless, "precision": precision}
+
+
+def second_difference_bits(traces: Traces) -> dict[str, dict[str, float]]:
+    """Per float trace: the median of ``log2(1 + |d|)`` over the second differences ``d`` of its
+    channels' bit patterns (what a lossless codec has to keep per sample), and its mean bytes
+    stored today."""
+    out = {}
+    for name in traces[0]:
+        arrays = [np.ascontiguousarray(tr[name]) for tr in traces]
+        if arrays[0].dtype.kind != "f" or arrays[0].ndim == 0 or arrays[0].nbytes < SMALL:
+            continue
+        d = np.concatenate([np.diff(bit_patterns(a).astype(np.int64), 2, axis=1).ravel() for a in arrays])
+        out[name] = {"median_bits": float(np.median(np.log2(1.0 + np.abs(d)))),
+                     "stored_kB": np.mean([len(encode_trace(name, a).data) for a in arrays]) / 1e3}
+    return out
 
 
 def main() -> None:
@@ -183,6 +199,8 @@ def main() -> None:
           f"{growth['file'] / 1e3:.1f} kB a rollout, {growth['trace_blobs'] / 1e3:.1f} kB of it trace blobs")
     for name, g in sorted(growth["pages"].items(), key=lambda item: -item[1]["bytes"]):
         print(f"  {name:40s} {g['bytes'] / 1e3:6.1f} kB of pages a rollout, {g['unused'] / 1e3:5.1f} kB of them unused")
+    out["second_difference_bits"] = bits = second_difference_bits(traces)
+    print("  " + ", ".join(f"{name} {b['median_bits']:.1f} bits ({b['stored_kB']:.1f} kB)" for name, b in bits.items()))
     for group, table in variants().items():
         out[group] = {}
         for name, size in table.items():

@@ -27,6 +27,9 @@ rollout's float32 traces shrink 2.6 times (to 93 kB), against 1.6 times for ``sh
 Where a trace's first samples do not compress (noise), it is stored ``raw`` without trying the
 rest, as compressing costs about as much as writing the bytes.
 
+Every codec is lossless: a trace reads back bit for bit in its recorded dtype; its precision
+is the task's choice (the walking task records float32, ``tasks.walking.kept_traces``).
+
 The checksum (``crc32:`` and 8 hex digits) covers the logical little-endian bytes, before any
 codec, so a read verifies the whole path from ``record()`` to ``traces()``. CRC-32 is meant
 for accidental corruption, and is 5x faster than BLAKE2b here.
