@@ -23,6 +23,7 @@ interface.
 
 from __future__ import annotations
 
+import importlib
 import multiprocessing
 import multiprocessing.connection
 import os
@@ -40,6 +41,7 @@ import numpy as np
 
 from evopolctl.config import Experiment
 from evopolctl.errors import BadInput, EvopolError
+from evopolctl.kinds import added_kind_modules
 from evopolctl.learners.base import Candidate
 from evopolctl.loop import (HeldRun, RolloutEvent, RunStopped, StoredProgress, Step, evaluate, evaluate_serially,
                             learner_at, learning_steps, stored_progress)
@@ -294,15 +296,26 @@ class LocalPool:
         self.close()
 
 
+def _start_worker(kind_modules: tuple[str, ...], initializer: Callable | None, initargs: tuple) -> None:
+    """A pool's initializer in each worker: first the task kinds the parent registered beyond
+    the built-in ones (their modules imported), then the pool's own initializer."""
+    for module in kind_modules:
+        importlib.import_module(module)
+    if initializer is not None:
+        initializer(*initargs)
+
+
 def make_pool(workers: int, backend: Backend, address: str | None,
               initializer: Callable | None = None, initargs: tuple = ()) -> Pool:
-    """A :class:`Pool` of ``workers`` workers on the chosen backend."""
+    """A :class:`Pool` of ``workers`` workers on the chosen backend, which know every task kind
+    this process has registered."""
     check_pool_args(workers, backend, address)
+    started = (added_kind_modules(), initializer, initargs)
     if backend is Backend.LOCAL:
-        return LocalPool(workers, initializer, initargs)
+        return LocalPool(workers, _start_worker, started)
     from evopolctl.ray_backend import RayPool
 
-    return RayPool(workers, address, initializer, initargs)
+    return RayPool(workers, address, _start_worker, started)
 
 
 #: Most workers (local processes or Ray actors) one command starts.

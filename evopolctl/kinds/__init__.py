@@ -7,8 +7,8 @@ more module that calls :func:`~evopolctl.kinds.base.register` (docs/architecture
 
 from __future__ import annotations
 
-from evopolctl.kinds.base import (BUILT_IN, REWARD, Figure, TaskKind, kind_names, kind_of, kinds, on_register,
-                                  register, resolve)
+from evopolctl.kinds.base import (BUILT_IN, REWARD, Figure, TaskKind, added_kind_modules, kind_names, kind_of, kinds,
+                                  on_register, register, resolve)
 
-__all__ = ["BUILT_IN", "REWARD", "Figure", "TaskKind", "kind_names", "kind_of", "kinds", "on_register", "register",
+__all__ = ["BUILT_IN", "REWARD", "Figure", "TaskKind", "added_kind_modules", "kind_names", "kind_of", "kinds", "on_register", "register",
            "resolve"]

@@ -182,6 +182,14 @@ def kinds() -> tuple[TaskKind, ...]:
     return tuple({**{name: _KINDS[name] for name in BUILT_IN}, **_KINDS}.values())
 
 
+def added_kind_modules() -> tuple[str, ...]:
+    """The modules of the kinds registered beyond the built-in ones (the module that defines
+    each one's ``[task]`` table): a worker process imports them to know those kinds. A kind
+    of the main script is left out: multiprocessing imports that script in its workers."""
+    return tuple(dict.fromkeys(k.params.__module__ for k in _KINDS.values()
+                               if k.name not in BUILT_IN and k.params.__module__ not in ("__main__", "__mp_main__")))
+
+
 def kind_names() -> tuple[str, ...]:
     """The names of :func:`kinds`, without importing a built-in kind's module."""
     return tuple(dict.fromkeys([*BUILT_IN, *_KINDS]))

@@ -72,7 +72,11 @@ def test_a_new_task_kind_is_one_module_that_learns_compares_lists_and_reports(tm
     assert summary["headline"] == "gap" and summary["least_gap"] == pytest.approx(run["headline_value"])
     assert (out / "gaps.txt").read_text().count("\n") == 13 and "<p>tiny</p>" in (out / "index.html").read_text()
     tiny_cli("compare", str(exp), "--db", db, "--seeds", "2", "--group", "tinies")
-    assert {r["group"] for r in json.loads(tiny_cli("runs", "list", "--db", db, "--json").stdout)} == {None, "tinies"}
+    tiny_cli("compare", str(exp), "--db", db, "--seeds", "2", "--group", "tinies-2", "--workers", "2")  # workers know it
+    best: dict = {}
+    for r in json.loads(tiny_cli("runs", "list", "--db", db, "--json").stdout):
+        best.setdefault(r["group"], []).append((r["status"], r["headline_value"]))
+    assert set(best) == {None, "tinies", "tinies-2"} and best["tinies-2"] == best["tinies"]
     # its policy is cyclic: two knots are refused before a run exists, naming the field
     exp.write_text(exp.read_text().replace("knots_from = 3", "knots_from = 2"))
     refused = tiny_cli("learn", str(exp), "--db", db, check=2)
