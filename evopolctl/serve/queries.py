@@ -36,7 +36,8 @@ class RunsQuery:
 
     ``where`` is the filter language of :mod:`evopolctl.search`; ``sort`` a key of
     :data:`ROW_SORTS` (sorted over the runs' rows) or any key of that language (``headline``,
-    ``variant``, ``energy_per_cycle``: every run is then read).
+    ``variant``, ``energy_per_cycle``: every run is then read with its best and first
+    rollouts' outcomes, in one statement).
     """
 
     status: tuple[str, ...] = ()
@@ -55,7 +56,8 @@ def runs_page(store: RolloutStore, q: RunsQuery) -> tuple[list[dict], int]:
 
     Each doc is :func:`evopolctl.search.run_doc`'s, with ``live`` (a process holds the run)
     and ``duration_s`` (from creation to the last write). The filters and sorts of a run's row
-    are done before any run is read; a ``where`` filter or another sort key reads them all.
+    are done before any run is read; a ``where`` filter or another sort key reads them all,
+    as ``runs list`` does (:meth:`~evopolctl.store.store.RolloutStore.runs_with_outcomes`).
     """
     try:
         statuses = tuple(RunStatus(s) for s in q.status)
@@ -70,11 +72,11 @@ def runs_page(store: RolloutStore, q: RunsQuery) -> tuple[list[dict], int]:
         live = {r.run_id: r.live for r in chosen}  # by id: a run deleted meanwhile is left out
         docs = run_docs(store, store.runs_by_id(list(live)))
         return [_listed(d, live[d["run_id"]]) for d in docs], len(rows)
-    runs = store.list_runs(status=statuses, task=q.task, group=q.group, tags=q.tags)
+    runs = store.runs_with_outcomes(status=statuses, task=q.task, group=q.group, tags=q.tags)
     docs = search(store, runs, where=q.where, sort=None if field_of else f"{q.sort} {'desc' if q.descending else 'asc'}")
     if field_of is not None:
         docs.sort(key=lambda d: _order(d, field_of), reverse=q.descending)
-    live = {r.run_id for r in runs if r.holder is not None}
+    live = {o.run.run_id for o in runs if o.run.holder is not None}
     return [_listed(d, d["run_id"] in live) for d in docs[first:first + q.per_page]], len(docs)
 
 

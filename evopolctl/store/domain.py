@@ -161,6 +161,29 @@ class Rollout:
 
 
 @dataclass(frozen=True)
+class Outcome:
+    """What a stored rollout scored, without its policy or traces: what a run's headline and
+    a filter on its metrics read. ``reward`` is NaN where it was not finite, as :class:`Rollout`'s."""
+
+    index: int
+    status: RolloutStatus
+    reward: float
+    energy: float | None
+    metrics: dict[str, Any]
+
+
+@dataclass(frozen=True)
+class RunOutcomes:
+    """A run with the outcomes of its best rollout (at ``run.best_rollout``) and of its first
+    (index 0), read in one statement
+    (:meth:`~evopolctl.store.store.RolloutStore.runs_with_outcomes`); None where it has none."""
+
+    run: RunInfo
+    best: Outcome | None
+    first: Outcome | None
+
+
+@dataclass(frozen=True)
 class Reparametrization:
     """A stored rollout's policy re-fitted at another resolution when the learner grew.
 

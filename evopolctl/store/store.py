@@ -7,6 +7,7 @@ one transaction each, and SQLAlchemy's errors leave it as the project's exceptio
 
 from __future__ import annotations
 
+import collections
 import fnmatch
 import itertools
 import math
@@ -51,7 +52,9 @@ from evopolctl.store.domain import (
     Rollout,
     RolloutRecord,
     RolloutStatus,
+    Outcome,
     RunInfo,
+    RunOutcomes,
     RunRow,
     RunStatus,
 )
@@ -129,6 +132,20 @@ _ADVANCE_BEST = _ADVANCE.values(
     best_reward=case((_BETTER, bindparam("reward")), else_=_RUNS.c.best_reward),
     best_rollout=case((_BETTER, bindparam("index")), else_=_RUNS.c.best_rollout),
 )
+
+# list_runs' and runs_with_outcomes' statements (a run's columns, and its best and first rollouts'
+# outcomes), and outcomes_at's.
+_ROLLOUTS = RolloutModel.__table__
+_BEST, _FIRST = _ROLLOUTS.alias("best_of_run"), _ROLLOUTS.alias("first_of_run")
+_OUTCOME_COLUMNS = ("idx", "status", "reward", "energy", "metrics")
+_LISTED = select(_RUNS)
+_WITH_OUTCOMES = (
+    select(_RUNS, *(_BEST.c[c].label(f"at_best_{c}") for c in _OUTCOME_COLUMNS),
+           *(_FIRST.c[c].label(f"at_first_{c}") for c in _OUTCOME_COLUMNS))
+    .outerjoin(_BEST, (_BEST.c.run_id == _RUNS.c.id) & (_BEST.c.idx == _RUNS.c.best_rollout))
+    .outerjoin(_FIRST, (_FIRST.c.run_id == _RUNS.c.id) & (_FIRST.c.idx == 0))
+)
+_OUTCOMES = select(_ROLLOUTS.c.run_id, *(_ROLLOUTS.c[c].label(f"at_{c}") for c in _OUTCOME_COLUMNS))
 
 
 class RolloutStore:
@@ -322,16 +339,33 @@ class RolloutStore:
         config_hash
             Learned from the experiment of this :meth:`~evopolctl.config.Experiment.config_hash`.
         """
-        query = _filtered(select(RunModel).order_by(RunModel.id), task=task, group=group, tags=tags, since=since,
-                          group_prefix=group_prefix, config_hash=config_hash)
+        return [run for run, _ in self._listed(_LISTED, status=status, task=task, group=group, tags=tags, name=name,
+                                               since=since, group_prefix=group_prefix, config_hash=config_hash)]
+
+    def runs_with_outcomes(self, **filters: Any) -> list[RunOutcomes]:
+        """The runs :meth:`list_runs` gives for the same ``filters``, each with the outcomes of
+        its best rollout and of rollout 0: one statement (a probe of the ``(run_id, idx)``
+        index per rollout), so that a listing of 10 000 runs can be filtered on their best
+        metrics and sorted by their headlines without reading rollouts run by run."""
+        return [RunOutcomes(run, _outcome(row, "at_best_", row.id), _outcome(row, "at_first_", row.id))
+                for run, row in self._listed(_WITH_OUTCOMES, **filters)]
+
+    def _listed(self, query: Select, *, status: Sequence[RunStatus | str] = (), name: str | None = None,
+                group_prefix: str | None = None, **filters: Any) -> list[tuple[RunInfo, Any]]:
+        """(run, the row it was read from) of the runs :meth:`list_runs`'s filters admit, read
+        with ``query`` (the runs' columns, and whatever else it selects)."""
+        query = _filtered(query.order_by(RunModel.id), group_prefix=group_prefix, **filters)
         wanted = {_enum(RunStatus, v, "run status") for v in status}
         with self._session() as s:
-            rows = [row for row in s.scalars(query) if (name is None or fnmatch.fnmatchcase(row.name, name))
+            result = s.execute(query)
+            # as named tuples: a Row's attribute costs a microsecond, some 20 of them per run
+            plain = collections.namedtuple("Listed", result.keys())._make
+            rows = [row for row in map(plain, result) if (name is None or fnmatch.fnmatchcase(row.name, name))
                     and (group_prefix is None or row.group_name.startswith(group_prefix))]
             tags_of = self._tags(s, [row.id for row in rows])
-            runs = [_run_info(row, tags_of.get(row.id, {})) for row in rows]
+        runs = [(_run_info(row, tags_of.get(row.id, {})), row) for row in rows]
         # the status a reader sees depends on the lease, so it is filtered after reading
-        return [run for run in runs if not wanted or run.status in wanted]
+        return [(run, row) for run, row in runs if not wanted or run.status in wanted]
 
     def run_rows(self, *, status: Sequence[RunStatus | str] = (), task: str | None = None,
                  group: str | None = None, tags: Mapping[str, str] | None = None) -> list[RunRow]:
@@ -713,17 +747,17 @@ class RolloutStore:
                 raise self._rollout_not_found(s, run_id, index)
             return found[0]
 
-    def rollouts_at(self, wanted: Sequence[tuple[int, int]]) -> dict[tuple[int, int], Rollout]:
-        """The rollouts at these ``(run_id, index)`` places, by place; a place with none is left out."""
+    def outcomes_at(self, wanted: Sequence[tuple[int, int]]) -> dict[tuple[int, int], Outcome]:
+        """The outcomes of the rollouts at these ``(run_id, index)`` places, by place; a place with none is left out."""
         pairs = sorted(set(wanted))
-        found: dict[tuple[int, int], Rollout] = {}
+        found: dict[tuple[int, int], Outcome] = {}
         with self._session() as s:
             for start in range(0, len(pairs), 250):  # a database limits the parameters of one statement
                 # one row-value IN, a probe of the (run_id, idx) index each: building an OR of
                 # 250 comparisons cost SQLAlchemy more than the database took to answer it
-                query = select(RolloutModel).where(tuple_(RolloutModel.run_id, RolloutModel.idx).in_(pairs[start:start + 250]))
-                for rollout in self._with_trace_names(s, query):
-                    found[(rollout.run_id, rollout.index)] = rollout
+                query = _OUTCOMES.where(tuple_(_ROLLOUTS.c.run_id, _ROLLOUTS.c.idx).in_(pairs[start:start + 250]))
+                for row in s.execute(query):
+                    found[(row.run_id, row.at_idx)] = _outcome(row, "at_", row.run_id)
         return found
 
     def _with_trace_names(self, s: Session, query: Select) -> list[Rollout]:
@@ -1086,7 +1120,8 @@ def _run_row_of(row: Any, now: datetime) -> RunRow:
                   created_at=_utc(row.created_at), updated_at=_utc(row.updated_at), live=live)
 
 
-def _run_info(row: RunModel, tags: Mapping[str, str]) -> RunInfo:
+def _run_info(row: Any, tags: Mapping[str, str]) -> RunInfo:
+    # row: a RunModel, or a row of the runs table's columns (list_runs reads no ORM objects)
     status, live = _status_read(row, _now())
     return RunInfo(
         run_id=row.id, name=row.name, task=row.task, status=status,
@@ -1097,6 +1132,19 @@ def _run_info(row: RunModel, tags: Mapping[str, str]) -> RunInfo:
         best_reward=row.best_reward, best_rollout=row.best_rollout, resolution=row.resolution,
         group=row.group_name, tags=dict(tags), note=row.note,
     )
+
+
+def _outcome(row: Any, prefix: str, run_id: int) -> Outcome | None:
+    """The outcome of a rollout of ``run_id`` in ``row``'s columns ``prefix`` + idx, status, ...
+    (None: the row holds no rollout)."""
+    index = getattr(row, f"{prefix}idx")
+    if index is None:
+        return None
+    reward = getattr(row, f"{prefix}reward")
+    return Outcome(index=index, status=RolloutStatus(getattr(row, f"{prefix}status")),
+                   reward=math.nan if reward is None else reward, energy=getattr(row, f"{prefix}energy"),
+                   metrics=codec.from_json(getattr(row, f"{prefix}metrics"),
+                                           f"the metrics of rollout {index} of run {run_id}"))
 
 
 def _rollout(row: RolloutModel, trace_names: tuple[str, ...]) -> Rollout:
