@@ -117,7 +117,7 @@ def rollout_points(store: RolloutStore, run: RunInfo, after: int = -1) -> dict:
     poll): index, reward, the headline figure (None where it has none), knots, status. NaN
     (an unfinished reward, a sample without a ZMP) is null in the JSON (:func:`evopolctl.jsondoc.dumps`)."""
     figure = figure_of(run)
-    rollouts = store.rollouts(run.run_id, start=after + 1)
+    rollouts = store.outcomes(run.run_id, start=after + 1)  # no knots, no traces: polled every second
     run = store.get_run(run.run_id)
     return {"run_id": run.run_id, "status": run.status.value, "live": run.holder is not None,
             "n_rollouts": run.n_rollouts, "best_rollout": run.best_rollout,

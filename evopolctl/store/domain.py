@@ -162,14 +162,16 @@ class Rollout:
 
 @dataclass(frozen=True)
 class Outcome:
-    """What a stored rollout scored, without its policy or traces: what a run's headline and
-    a filter on its metrics read. ``reward`` is NaN where it was not finite, as :class:`Rollout`'s."""
+    """What a stored rollout scored, without its knots or traces: what a run's headline, a
+    filter on its metrics and a page's curves read. ``reward`` is NaN where it was not finite,
+    as :class:`Rollout`'s; ``resolution`` is its number of knots."""
 
     index: int
     status: RolloutStatus
     reward: float
     energy: float | None
     metrics: dict[str, Any]
+    resolution: int
 
 
 @dataclass(frozen=True)

@@ -137,7 +137,7 @@ _ADVANCE_BEST = _ADVANCE.values(
 # outcomes), and outcomes_at's.
 _ROLLOUTS = RolloutModel.__table__
 _BEST, _FIRST = _ROLLOUTS.alias("best_of_run"), _ROLLOUTS.alias("first_of_run")
-_OUTCOME_COLUMNS = ("idx", "status", "reward", "energy", "metrics")
+_OUTCOME_COLUMNS = ("idx", "status", "reward", "energy", "metrics", "resolution")
 _LISTED = select(_RUNS)
 _WITH_OUTCOMES = (
     select(_RUNS, *(_BEST.c[c].label(f"at_best_{c}") for c in _OUTCOME_COLUMNS),
@@ -733,6 +733,19 @@ class RolloutStore:
             self._run_row(s, run_id)
             return self._with_trace_names(s, query)
 
+    def outcomes(self, run_id: int, *, start: int = 0) -> list[Outcome]:
+        """What a run's rollouts from index ``start`` on scored, by index: :meth:`rollouts`
+        without knots or trace names, what a page that follows a learning run polls for.
+
+        Raises
+        ------
+        RunNotFound
+        """
+        query = _OUTCOMES.where(_ROLLOUTS.c.run_id == run_id, _ROLLOUTS.c.idx >= start).order_by(_ROLLOUTS.c.idx)
+        with self._session() as s:
+            self._run_row(s, run_id)
+            return [_outcome(row, "at_", run_id) for row in s.execute(query)]
+
     def rollout(self, run_id: int, index: int) -> Rollout:
         """One rollout of a run.
 
@@ -1144,7 +1157,8 @@ def _outcome(row: Any, prefix: str, run_id: int) -> Outcome | None:
     return Outcome(index=index, status=RolloutStatus(getattr(row, f"{prefix}status")),
                    reward=math.nan if reward is None else reward, energy=getattr(row, f"{prefix}energy"),
                    metrics=codec.from_json(getattr(row, f"{prefix}metrics"),
-                                           f"the metrics of rollout {index} of run {run_id}"))
+                                           f"the metrics of rollout {index} of run {run_id}"),
+                   resolution=getattr(row, f"{prefix}resolution"))
 
 
 def _rollout(row: RolloutModel, trace_names: tuple[str, ...]) -> Rollout:

@@ -68,7 +68,7 @@ def one_by_one(store: RolloutStore) -> list[RunOutcomes]:
         if index is None:
             return None
         r = store.rollout(run_id, index)
-        return Outcome(r.index, r.status, r.reward, r.energy, r.metrics)
+        return Outcome(r.index, r.status, r.reward, r.energy, r.metrics, r.resolution)
 
     return [RunOutcomes(run, outcome(run.run_id, run.best_rollout), outcome(run.run_id, 0 if run.n_rollouts else None))
             for run in store.list_runs()]

@@ -7,8 +7,11 @@ from __future__ import annotations
 import dataclasses
 import math
 
+import numpy as np
+import pytest
 from sqlalchemy import event
 
+from evopolctl.errors import RunNotFound
 from evopolctl.store import Outcome, RolloutStatus, RunStatus
 
 
@@ -63,7 +66,7 @@ def test_outcomes_at_finds_each_place_asked_for_and_leaves_out_the_others(store,
     found = store.outcomes_at(wanted)
     assert sorted(found) == sorted((run_id, index) for run_id in runs for index in (0, 1))
     one = store.rollout(runs[7], 1)
-    assert found[(runs[7], 1)] == Outcome(1, RolloutStatus.OK, one.reward, 3.0, {"sse": runs[7] + 1})
+    assert found[(runs[7], 1)] == Outcome(1, RolloutStatus.OK, one.reward, 3.0, {"sse": runs[7] + 1}, resolution=4)
     assert one.reward == 0.1 + 1e-3 * runs[7]
     assert store.outcomes_at([]) == {}
 
@@ -83,8 +86,8 @@ def test_runs_with_outcomes_are_list_runs_runs_with_their_best_and_first_rollout
         assert [o.run for o in store.runs_with_outcomes(**filters)] == store.list_runs(**filters), filters
     by_id = {o.run.run_id: o for o in store.runs_with_outcomes()}
     assert (by_id[empty.run_id].best, by_id[empty.run_id].first) == (None, None)
-    assert by_id[learned.run_id].best == Outcome(1, RolloutStatus.OK, 0.7, 9.0, {"m": 1})
-    assert by_id[learned.run_id].first == Outcome(0, RolloutStatus.OK, 0.2, 10.0, {"m": 0})
+    assert by_id[learned.run_id].best == Outcome(1, RolloutStatus.OK, 0.7, 9.0, {"m": 1}, resolution=4)
+    assert by_id[learned.run_id].first == Outcome(0, RolloutStatus.OK, 0.2, 10.0, {"m": 0}, resolution=4)
     first = by_id[faulty.run_id].first  # an aborted rollout's reward reads back as NaN, as a Rollout's
     assert (first.index, first.status, math.isnan(first.reward)) == (0, RolloutStatus.ABORTED, True)
     assert by_id[faulty.run_id].best.index == 1 and by_id[faulty.run_id].run.tags == {"k": "v"}
@@ -109,3 +112,17 @@ def test_runs_with_outcomes_reads_a_store_in_two_statements_however_many_runs_it
         assert len(found) == n_runs and all(o.best.index == 1 and o.first.index == 0 for o in found)
         counts.append(len(selects))
     assert counts == [2, 2]  # the runs with their rollouts' outcomes, and their tags
+
+
+def test_outcomes_are_a_runs_rollouts_from_an_index_on_without_knots_or_traces(store, run, make_record):
+    for index in range(5):
+        store.record(run.run_id, make_record(index, resolution=3 + index, knots=np.zeros(3 + index), energy=float(index),
+                                             status="aborted" if index == 2 else "ok", metrics={"i": index},
+                                             traces={"t": np.arange(3.0)}), {})
+    for start in (0, 2, 5):
+        want = [Outcome(r.index, r.status, r.reward, r.energy, r.metrics, r.resolution)
+                for r in store.rollouts(run.run_id, start=start)]
+        assert store.outcomes(run.run_id, start=start) == want and len(want) == 5 - start
+    assert [o.resolution for o in store.outcomes(run.run_id)] == [3, 4, 5, 6, 7]
+    with pytest.raises(RunNotFound):
+        store.outcomes(10**9)
