@@ -2,6 +2,7 @@
 that does not slow down by more than 5 % while a page polls.
 
     python benchmarks/bench_serve.py [--runs 10000] [--repeat 5] [--walking-db PATH] [--rounds 3]
+                                     [--before TREE [--page-rounds 2]]
 
 Served by uvicorn on a loopback socket in this process, fetched with urllib (the whole HTTP
 round trip), median of ``--repeat``:
@@ -10,7 +11,11 @@ round trip), median of ``--repeat``:
    of runs/function.toml (bench_groups.py's store, each run given 2 rollouts so that every
    headline is read), against ``evopolctl runs list``'s work (:func:`evopolctl.api.search_runs`,
    every run) in the same run; also the page sorted by headline and filtered by
-   ``learner.n_iter > 50``, which read every run.
+   ``learner.n_iter > 50``, which read every run. With ``--before TREE`` (a checkout of the
+   code to compare with: ``git worktree add TREE main``), these and ``runs list``'s work sorted
+   by headline and filtered are measured ``--page-rounds`` times with TREE's code and with this
+   tree's, each round a process of each on the same store, alternating; the ratios of the
+   medians (after / before) are printed.
 2. The run page of a 180-rollout walking run (runs/walking-sim.toml; learned here unless
    ``--walking-db`` names a store whose run 1 is one) and what it loads: the rollouts' JSON,
    the best rollout's policy and traces.
@@ -93,24 +98,66 @@ def fetch(url: str) -> bytes:
         return response.read()
 
 
-def runs_pages(tmp: str, n_runs: int, repeat: int) -> dict:
+PAGES = (("runs_page", ""), ("api_runs", "api/runs"), ("runs_page_by_headline", "?sort=headline"),
+         ("runs_page_where", "?where=learner.n_iter+%3E+50"))
+WHERE = "learner.n_iter > 50"
+
+
+def page_times(db: str, repeat: int) -> dict[str, float]:
+    """Medians, ms: ``runs list``'s work (:func:`search_runs`: every run; sorted by headline;
+    filtered by :data:`WHERE`) and each of :data:`PAGES` served from ``db``."""
+    times = {"runs_list": median_ms(lambda: search_runs(db=db), repeat),
+             "runs_list_by_headline": median_ms(lambda: search_runs(db=db, sort="headline"), repeat),
+             "runs_list_where": median_ms(lambda: search_runs(WHERE, db=db), repeat)}
+    with served(db) as url:
+        assert b'data-run="' in fetch(url)
+        times.update((name, median_ms(lambda: fetch(url + path), repeat)) for name, path in PAGES)
+    return times
+
+
+def runs_pages(tmp: str, n_runs: int, repeat: int, before: str | None, page_rounds: int) -> dict:
     db = str(Path(tmp) / "runs.db")
     t0 = time.perf_counter()
     make_store(db, n_runs)
     with_rollouts(db)
     doc: dict = {"runs": n_runs, "store_made_s": round(time.perf_counter() - t0, 2)}
-    baseline = median_ms(lambda: search_runs(db=db), repeat)
+    print(f"store of {n_runs} runs made in {doc['store_made_s']} s", flush=True)
+    times = page_times(db, repeat)
+    baseline = times["runs_list"]
     doc["runs_list_ms"] = round(baseline, 1)
-    print(f"store of {n_runs} runs made in {doc['store_made_s']} s; `runs list` (search_runs, every run): "
-          f"{baseline:.0f} ms")
-    with served(db) as url:
-        assert b'data-run="' in fetch(url)
-        for name, path in (("runs_page", ""), ("api_runs", "api/runs"), ("runs_page_by_headline", "?sort=headline"),
-                           ("runs_page_where", "?where=learner.n_iter+%3E+50")):
-            ms = median_ms(lambda: fetch(url + path), repeat)
-            doc[name] = {"ms": round(ms, 1), "vs_runs_list": round(ms / baseline, 3), "under_1_s": ms < 1000}
-            print(f"{name:22s} /{path:30s} {ms:7.1f} ms ({ms / baseline:.2f}x runs list)  "
-                  f"{'under' if ms < 1000 else 'OVER'} 1 s")
+    for name in ("runs_list_by_headline", "runs_list_where"):
+        doc[f"{name}_ms"] = round(times[name], 1)
+    print(f"`runs list` (search_runs, every run): {baseline:.0f} ms; sorted by headline "
+          f"{times['runs_list_by_headline']:.0f} ms; --where '{WHERE}' {times['runs_list_where']:.0f} ms")
+    for name, path in PAGES:
+        ms = times[name]
+        doc[name] = {"ms": round(ms, 1), "vs_runs_list": round(ms / baseline, 3), "under_1_s": ms < 1000}
+        print(f"{name:22s} /{path:30s} {ms:7.1f} ms ({ms / baseline:.2f}x runs list)  "
+              f"{'under' if ms < 1000 else 'OVER'} 1 s")
+    if before is not None:
+        doc["before"] = before_and_after(db, before, repeat, page_rounds)
+    return doc
+
+
+def before_and_after(db: str, before: str, repeat: int, rounds: int) -> dict:
+    """:func:`page_times` with the code of the checkout ``before`` and with this tree's, a
+    process each, alternating ``rounds`` times; the medians over the rounds and their ratios."""
+    trees = {"before": str(Path(before).resolve()), "after": str(Path(__file__).resolve().parents[1])}
+    found: dict[str, list[dict]] = {"before": [], "after": []}
+    for i in range(rounds):
+        for case in ("before", "after")[::1 if i % 2 == 0 else -1]:
+            proc = subprocess.run([sys.executable, __file__, "--page-times", db, "--repeat", str(repeat)], check=True,
+                                  capture_output=True, text=True, env={**os.environ, "PYTHONPATH": trees[case]})
+            found[case].append(json.loads(proc.stdout.splitlines()[-1]))
+            print(f"round {i + 1}, {case}: " + ", ".join(f"{k} {v:.0f} ms" for k, v in found[case][-1].items()),
+                  flush=True)
+    medians = {case: {k: statistics.median(r[k] for r in runs) for k in runs[0]} for case, runs in found.items()}
+    doc = {"tree": trees["before"], "rounds": rounds, "repeat": repeat,
+           **{case: {k: [round(r[k], 1) for r in runs] for k in runs[0]} for case, runs in found.items()},
+           "ratio_after_before": {k: round(medians["after"][k] / medians["before"][k], 3) for k in medians["after"]}}
+    for k, ratio in doc["ratio_after_before"].items():
+        print(f"{k:22s} before {medians['before'][k]:7.0f} ms  after {medians['after'][k]:7.0f} ms  "
+              f"after/before {ratio:.3f}  ({1 / ratio:.1f}x faster)")
     return doc
 
 
@@ -195,10 +242,16 @@ def main() -> int:
     parser.add_argument("--repeat", type=int, default=5)
     parser.add_argument("--rounds", type=int, default=3)
     parser.add_argument("--walking-db", help="a store whose run 1 is a 180-rollout walking run (else one is learned)")
+    parser.add_argument("--before", metavar="TREE", help="a checkout to compare the runs pages with (after / before)")
+    parser.add_argument("--page-rounds", type=int, default=2, help="rounds of each with --before")
+    parser.add_argument("--page-times", metavar="DB", help=argparse.SUPPRESS)  # before_and_after's processes
     args = parser.parse_args()
+    if args.page_times:
+        print(json.dumps(page_times(args.page_times, args.repeat)))
+        return 0
     load = os.getloadavg()
     with tempfile.TemporaryDirectory() as tmp:
-        doc = {"repeat": args.repeat, "runs": runs_pages(tmp, args.runs, args.repeat),
+        doc = {"repeat": args.repeat, "runs": runs_pages(tmp, args.runs, args.repeat, args.before, args.page_rounds),
                "walking": walking_page(tmp, args.walking_db, args.repeat), "writer": writer(tmp, args.rounds)}
     doc["load_average"] = [round(x, 2) for x in (*load, *os.getloadavg())]
     print(f"load average before: {load[0]:.2f} {load[1]:.2f} {load[2]:.2f}, after: "

@@ -327,6 +327,6 @@ def search_runs(where: str | None = None, *, db: StoreLike = None, sort: str | N
         except ImportError:
             raise BadInput("search_runs(as_frame=True) needs pandas: pip install pandas") from None
     with _opened(db, create=False) as store:
-        runs = store.runs_with_outcomes(status=status, task=task, group=group, tags=tags, name=name, since=since)
+        runs = store.runs_with_scores(status=status, task=task, group=group, tags=tags, name=name, since=since)
         docs = search(store, runs, where=where, sort=sort)
     return pandas.DataFrame(docs) if as_frame else docs

@@ -13,7 +13,7 @@ from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
 from evopolctl.kinds import REWARD, Figure, kind_of
-from evopolctl.store.domain import Outcome, Rollout, RolloutStatus, RunInfo, RunOutcomes
+from evopolctl.store.domain import Rollout, RolloutScore, RolloutStatus, RunInfo, RunScores
 
 if TYPE_CHECKING:  # SQLAlchemy: not for Tab completion, which builds the commands that import this
     from evopolctl.store.store import RolloutStore
@@ -89,7 +89,7 @@ class Headline:
         return f"{told} (reward {self.best_reward:.4g}; the initial policy's {self.initial:.4g})" if self.initial is not None else told
 
 
-def headline_of(run: RunInfo, best: Rollout | Outcome | None, first: Rollout | Outcome | None) -> Headline:
+def headline_of(run: RunInfo, best: Rollout | RolloutScore | None, first: Rollout | RolloutScore | None) -> Headline:
     """The :class:`Headline` of ``run`` from its best rollout and its first told one."""
     figure = figure_of(run)
     if best is None or run.best_rollout is None:
@@ -108,16 +108,16 @@ def headline(store: RolloutStore, run: RunInfo) -> Headline:
 def headlines(store: RolloutStore, runs: list[RunInfo]) -> dict[int, Headline]:
     """The :class:`Headline` of each of ``runs`` (by run id), read with one query for all."""
     wanted = [(r.run_id, i) for r in runs if r.best_rollout is not None for i in (0, r.best_rollout)]
-    found = store.outcomes_at(wanted)
-    return headlines_of(store, [RunOutcomes(run, found.get((run.run_id, run.best_rollout)), found.get((run.run_id, 0)))
+    found = store.scores_at(wanted)
+    return headlines_of(store, [RunScores(run, found.get((run.run_id, run.best_rollout)), found.get((run.run_id, 0)))
                                 for run in runs])
 
 
-def headlines_of(store: RolloutStore, outcomes: list[RunOutcomes]) -> dict[int, Headline]:
-    """The :class:`Headline` of each run of ``outcomes`` (by run id), from the best and first
-    rollouts read with it (:meth:`~evopolctl.store.store.RolloutStore.runs_with_outcomes`)."""
+def headlines_of(store: RolloutStore, scores: list[RunScores]) -> dict[int, Headline]:
+    """The :class:`Headline` of each run of ``scores`` (by run id), from the best and first
+    rollouts read with it (:meth:`~evopolctl.store.store.RolloutStore.runs_with_scores`)."""
     result = {}
-    for o in outcomes:
+    for o in scores:
         first = o.first
         # Rollout 0 is the initial policy unless a fault aborted it; then the next told one is.
         if first is not None and first.status is RolloutStatus.ABORTED:

@@ -21,8 +21,9 @@ from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
 
 from evopolctl.errors import BadInput
+from evopolctl.gcpause import paused_gc
 from evopolctl.headline import Headline, figure_of, headlines, headlines_of
-from evopolctl.store.domain import RunInfo, RunOutcomes
+from evopolctl.store.domain import RunInfo, RunScores
 
 if TYPE_CHECKING:  # SQLAlchemy: not for Tab completion, which builds the commands that import this
     from evopolctl.store.store import RolloutStore
@@ -212,15 +213,15 @@ def _scalar(value: Any) -> Any:
 
 # -- searching --------------------------------------------------------------------------------
 
-def search(store: RolloutStore, runs: Sequence[RunOutcomes], where: str | None = None,
+def search(store: RolloutStore, runs: Sequence[RunScores], where: str | None = None,
            sort: str | None = None) -> list[dict]:
     """The :func:`run_doc` of each of ``runs`` that ``where`` admits, in ``sort``'s order.
 
     Parameters
     ----------
     runs
-        The runs with their best and first rollouts' outcomes
-        (:meth:`~evopolctl.store.store.RolloutStore.runs_with_outcomes`): their headlines and
+        The runs with their best and first rollouts' scores
+        (:meth:`~evopolctl.store.store.RolloutStore.runs_with_scores`): their headlines and
         best metrics are read from these, not from the store run by run.
     where
         A filter (module docstring); None admits every run.
@@ -236,24 +237,25 @@ def search(store: RolloutStore, runs: Sequence[RunOutcomes], where: str | None =
     """
     predicate = None if where is None else parse(where)
     key, descending = _sort_key(sort)
-    heads = headlines_of(store, list(runs))
-    docs = [run_doc(o.run, heads[o.run.run_id]) for o in runs]
-    if predicate is None and key is None:
-        return docs
-    records = [record(d, o.run, {} if o.best is None else dict(o.best.metrics)) for d, o in zip(docs, runs)]
-    for option, names in (("--where", keys_of(where) if where else []), ("--sort", [key] if key else [])):
-        unknown = next((n for n in names if records and all(lookup(rec, n) is None for rec in records)), None)
-        if unknown is not None:
-            raise BadInput(f"{option} {unknown!r}: no listed run has it (a run's field, a metric of its best rollout, "
-                           "tags.KEY, or a setting such as learner.n_iter, sim.spring_stiffness)")
-    chosen = [(d, rec, o.run) for d, rec, o in zip(docs, records, runs) if predicate is None or predicate(rec)]
-    if key is not None:
-        if descending is None:  # headline alone: best first
-            descending = bool(chosen) and not figure_of(chosen[0][2]).lower_is_better
-        present = [c for c in chosen if lookup(c[1], key) is not None]
-        present.sort(key=lambda c: _order(lookup(c[1], key)), reverse=descending)
-        chosen = present + [c for c in chosen if lookup(c[1], key) is None]
-    return [d for d, _, _ in chosen]
+    with paused_gc():  # thousands of docs and records, no cycles among them
+        heads = headlines_of(store, list(runs))
+        docs = [run_doc(o.run, heads[o.run.run_id]) for o in runs]
+        if predicate is None and key is None:
+            return docs
+        records = [record(d, o.run, {} if o.best is None else dict(o.best.metrics)) for d, o in zip(docs, runs)]
+        for option, names in (("--where", keys_of(where) if where else []), ("--sort", [key] if key else [])):
+            unknown = next((n for n in names if records and all(lookup(rec, n) is None for rec in records)), None)
+            if unknown is not None:
+                raise BadInput(f"{option} {unknown!r}: no listed run has it (a run's field, a metric of its best rollout, "
+                               "tags.KEY, or a setting such as learner.n_iter, sim.spring_stiffness)")
+        chosen = [(d, rec, o.run) for d, rec, o in zip(docs, records, runs) if predicate is None or predicate(rec)]
+        if key is not None:
+            if descending is None:  # headline alone: best first
+                descending = bool(chosen) and not figure_of(chosen[0][2]).lower_is_better
+            present = [c for c in chosen if lookup(c[1], key) is not None]
+            present.sort(key=lambda c: _order(lookup(c[1], key)), reverse=descending)
+            chosen = present + [c for c in chosen if lookup(c[1], key) is None]
+        return [d for d, _, _ in chosen]
 
 
 def _sort_key(sort: str | None) -> tuple[str | None, bool | None]:

@@ -155,7 +155,7 @@ def runs_list(
     if where is not None:
         parse(where)  # a bad filter is refused before the store is read
     with store_at(db) as store:
-        runs = store.runs_with_outcomes(status=status or (), task=task, group=group, tags=tags, name=name, since=moment)
+        runs = store.runs_with_scores(status=status or (), task=task, group=group, tags=tags, name=name, since=moment)
         docs = search(store, runs, where=where, sort=sort)
     print_listing(docs, RUN_COLUMNS, chosen)
 

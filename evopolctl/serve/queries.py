@@ -37,7 +37,7 @@ class RunsQuery:
     ``where`` is the filter language of :mod:`evopolctl.search`; ``sort`` a key of
     :data:`ROW_SORTS` (sorted over the runs' rows) or any key of that language (``headline``,
     ``variant``, ``energy_per_cycle``: every run is then read with its best and first
-    rollouts' outcomes, in one statement).
+    rollouts' scores, in one statement).
     """
 
     status: tuple[str, ...] = ()
@@ -57,7 +57,7 @@ def runs_page(store: RolloutStore, q: RunsQuery) -> tuple[list[dict], int]:
     Each doc is :func:`evopolctl.search.run_doc`'s, with ``live`` (a process holds the run)
     and ``duration_s`` (from creation to the last write). The filters and sorts of a run's row
     are done before any run is read; a ``where`` filter or another sort key reads them all,
-    as ``runs list`` does (:meth:`~evopolctl.store.store.RolloutStore.runs_with_outcomes`).
+    as ``runs list`` does (:meth:`~evopolctl.store.store.RolloutStore.runs_with_scores`).
     """
     try:
         statuses = tuple(RunStatus(s) for s in q.status)
@@ -72,7 +72,7 @@ def runs_page(store: RolloutStore, q: RunsQuery) -> tuple[list[dict], int]:
         live = {r.run_id: r.live for r in chosen}  # by id: a run deleted meanwhile is left out
         docs = run_docs(store, store.runs_by_id(list(live)))
         return [_listed(d, live[d["run_id"]]) for d in docs], len(rows)
-    runs = store.runs_with_outcomes(status=statuses, task=q.task, group=q.group, tags=q.tags)
+    runs = store.runs_with_scores(status=statuses, task=q.task, group=q.group, tags=q.tags)
     docs = search(store, runs, where=q.where, sort=None if field_of else f"{q.sort} {'desc' if q.descending else 'asc'}")
     if field_of is not None:
         docs.sort(key=lambda d: _order(d, field_of), reverse=q.descending)
@@ -117,7 +117,7 @@ def rollout_points(store: RolloutStore, run: RunInfo, after: int = -1) -> dict:
     poll): index, reward, the headline figure (None where it has none), knots, status. NaN
     (an unfinished reward, a sample without a ZMP) is null in the JSON (:func:`evopolctl.jsondoc.dumps`)."""
     figure = figure_of(run)
-    rollouts = store.outcomes(run.run_id, start=after + 1)  # no knots, no traces: polled every second
+    rollouts = store.scores(run.run_id, start=after + 1)  # no knots, no traces: polled every second
     run = store.get_run(run.run_id)
     return {"run_id": run.run_id, "status": run.status.value, "live": run.holder is not None,
             "n_rollouts": run.n_rollouts, "best_rollout": run.best_rollout,

@@ -12,8 +12,8 @@ import importlib
 _WHERE = {
     "DEFAULT_DB": "database", "head_revision": "database", "resolve_url": "database",
     "schema_revision": "database", "upgrade": "database",
-    "Outcome": "domain", "Reparametrization": "domain", "Rollout": "domain", "RolloutRecord": "domain", "RolloutStatus": "domain",
-    "RunInfo": "domain", "RunOutcomes": "domain", "RunRow": "domain", "RunStatus": "domain",
+    "Reparametrization": "domain", "Rollout": "domain", "RolloutRecord": "domain", "RolloutScore": "domain",
+    "RolloutStatus": "domain", "RunInfo": "domain", "RunRow": "domain", "RunScores": "domain", "RunStatus": "domain",
     "DuplicateRunName": "errors", "RolloutIndexConflict": "errors", "RolloutNotFound": "errors",
     "TraceCorrupted": "errors",
     "RolloutStore": "store",

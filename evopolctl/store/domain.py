@@ -161,7 +161,7 @@ class Rollout:
 
 
 @dataclass(frozen=True)
-class Outcome:
+class RolloutScore:
     """What a stored rollout scored, without its knots or traces: what a run's headline, a
     filter on its metrics and a page's curves read. ``reward`` is NaN where it was not finite,
     as :class:`Rollout`'s; ``resolution`` is its number of knots."""
@@ -175,14 +175,14 @@ class Outcome:
 
 
 @dataclass(frozen=True)
-class RunOutcomes:
-    """A run with the outcomes of its best rollout (at ``run.best_rollout``) and of its first
+class RunScores:
+    """A run with the scores of its best rollout (at ``run.best_rollout``) and of its first
     (index 0), read in one statement
-    (:meth:`~evopolctl.store.store.RolloutStore.runs_with_outcomes`); None where it has none."""
+    (:meth:`~evopolctl.store.store.RolloutStore.runs_with_scores`); None where it has none."""
 
     run: RunInfo
-    best: Outcome | None
-    first: Outcome | None
+    best: RolloutScore | None
+    first: RolloutScore | None
 
 
 @dataclass(frozen=True)

@@ -32,6 +32,7 @@ from sqlalchemy.orm import Session, sessionmaker
 
 import evopolctl
 from evopolctl.errors import RunNotFound, StoreError, StoreInputError, control_character
+from evopolctl.gcpause import paused_gc
 from evopolctl.store import codec
 from evopolctl.store.database import (
     BUSY_TIMEOUT_S,
@@ -51,11 +52,11 @@ from evopolctl.store.domain import (
     Reparametrization,
     Rollout,
     RolloutRecord,
+    RolloutScore,
     RolloutStatus,
-    Outcome,
     RunInfo,
-    RunOutcomes,
     RunRow,
+    RunScores,
     RunStatus,
 )
 from evopolctl.store.errors import (DuplicateRunName, LeaseLost, RolloutIndexConflict, RolloutNotFound, RunDeleted,
@@ -133,19 +134,19 @@ _ADVANCE_BEST = _ADVANCE.values(
     best_rollout=case((_BETTER, bindparam("index")), else_=_RUNS.c.best_rollout),
 )
 
-# list_runs' and runs_with_outcomes' statements (a run's columns, and its best and first rollouts'
-# outcomes), and outcomes_at's.
+# list_runs' and runs_with_scores' statements (a run's columns, and its best and first rollouts'
+# scores), and scores_at's.
 _ROLLOUTS = RolloutModel.__table__
 _BEST, _FIRST = _ROLLOUTS.alias("best_of_run"), _ROLLOUTS.alias("first_of_run")
-_OUTCOME_COLUMNS = ("idx", "status", "reward", "energy", "metrics", "resolution")
+_SCORE_COLUMNS = ("idx", "status", "reward", "energy", "metrics", "resolution")
 _LISTED = select(_RUNS)
-_WITH_OUTCOMES = (
-    select(_RUNS, *(_BEST.c[c].label(f"at_best_{c}") for c in _OUTCOME_COLUMNS),
-           *(_FIRST.c[c].label(f"at_first_{c}") for c in _OUTCOME_COLUMNS))
+_WITH_SCORES = (
+    select(_RUNS, *(_BEST.c[c].label(f"at_best_{c}") for c in _SCORE_COLUMNS),
+           *(_FIRST.c[c].label(f"at_first_{c}") for c in _SCORE_COLUMNS))
     .outerjoin(_BEST, (_BEST.c.run_id == _RUNS.c.id) & (_BEST.c.idx == _RUNS.c.best_rollout))
     .outerjoin(_FIRST, (_FIRST.c.run_id == _RUNS.c.id) & (_FIRST.c.idx == 0))
 )
-_OUTCOMES = select(_ROLLOUTS.c.run_id, *(_ROLLOUTS.c[c].label(f"at_{c}") for c in _OUTCOME_COLUMNS))
+_SCORES = select(_ROLLOUTS.c.run_id, *(_ROLLOUTS.c[c].label(f"at_{c}") for c in _SCORE_COLUMNS))
 
 
 class RolloutStore:
@@ -342,13 +343,15 @@ class RolloutStore:
         return [run for run, _ in self._listed(_LISTED, status=status, task=task, group=group, tags=tags, name=name,
                                                since=since, group_prefix=group_prefix, config_hash=config_hash)]
 
-    def runs_with_outcomes(self, **filters: Any) -> list[RunOutcomes]:
-        """The runs :meth:`list_runs` gives for the same ``filters``, each with the outcomes of
+    def runs_with_scores(self, **filters: Any) -> list[RunScores]:
+        """The runs :meth:`list_runs` gives for the same ``filters``, each with the scores of
         its best rollout and of rollout 0: one statement (a probe of the ``(run_id, idx)``
         index per rollout), so that a listing of 10 000 runs can be filtered on their best
         metrics and sorted by their headlines without reading rollouts run by run."""
-        return [RunOutcomes(run, _outcome(row, "at_best_", row.id), _outcome(row, "at_first_", row.id))
-                for run, row in self._listed(_WITH_OUTCOMES, **filters)]
+        listed = self._listed(_WITH_SCORES, **filters)
+        with paused_gc():
+            return [RunScores(run, _score(row, "at_best_", row.id), _score(row, "at_first_", row.id))
+                    for run, row in listed]
 
     def _listed(self, query: Select, *, status: Sequence[RunStatus | str] = (), name: str | None = None,
                 group_prefix: str | None = None, **filters: Any) -> list[tuple[RunInfo, Any]]:
@@ -356,14 +359,14 @@ class RolloutStore:
         with ``query`` (the runs' columns, and whatever else it selects)."""
         query = _filtered(query.order_by(RunModel.id), group_prefix=group_prefix, **filters)
         wanted = {_enum(RunStatus, v, "run status") for v in status}
-        with self._session() as s:
+        with paused_gc(), self._session() as s:  # thousands of rows and runs, no cycles among them
             result = s.execute(query)
             # as named tuples: a Row's attribute costs a microsecond, some 20 of them per run
             plain = collections.namedtuple("Listed", result.keys())._make
             rows = [row for row in map(plain, result) if (name is None or fnmatch.fnmatchcase(row.name, name))
                     and (group_prefix is None or row.group_name.startswith(group_prefix))]
             tags_of = self._tags(s, [row.id for row in rows])
-        runs = [(_run_info(row, tags_of.get(row.id, {})), row) for row in rows]
+            runs = [(_run_info(row, tags_of.get(row.id, {})), row) for row in rows]
         # the status a reader sees depends on the lease, so it is filtered after reading
         return [(run, row) for run, row in runs if not wanted or run.status in wanted]
 
@@ -733,7 +736,7 @@ class RolloutStore:
             self._run_row(s, run_id)
             return self._with_trace_names(s, query)
 
-    def outcomes(self, run_id: int, *, start: int = 0) -> list[Outcome]:
+    def scores(self, run_id: int, *, start: int = 0) -> list[RolloutScore]:
         """What a run's rollouts from index ``start`` on scored, by index: :meth:`rollouts`
         without knots or trace names, what a page that follows a learning run polls for.
 
@@ -741,10 +744,10 @@ class RolloutStore:
         ------
         RunNotFound
         """
-        query = _OUTCOMES.where(_ROLLOUTS.c.run_id == run_id, _ROLLOUTS.c.idx >= start).order_by(_ROLLOUTS.c.idx)
+        query = _SCORES.where(_ROLLOUTS.c.run_id == run_id, _ROLLOUTS.c.idx >= start).order_by(_ROLLOUTS.c.idx)
         with self._session() as s:
             self._run_row(s, run_id)
-            return [_outcome(row, "at_", run_id) for row in s.execute(query)]
+            return [_score(row, "at_", run_id) for row in s.execute(query)]
 
     def rollout(self, run_id: int, index: int) -> Rollout:
         """One rollout of a run.
@@ -760,17 +763,17 @@ class RolloutStore:
                 raise self._rollout_not_found(s, run_id, index)
             return found[0]
 
-    def outcomes_at(self, wanted: Sequence[tuple[int, int]]) -> dict[tuple[int, int], Outcome]:
-        """The outcomes of the rollouts at these ``(run_id, index)`` places, by place; a place with none is left out."""
+    def scores_at(self, wanted: Sequence[tuple[int, int]]) -> dict[tuple[int, int], RolloutScore]:
+        """The scores of the rollouts at these ``(run_id, index)`` places, by place; a place with none is left out."""
         pairs = sorted(set(wanted))
-        found: dict[tuple[int, int], Outcome] = {}
+        found: dict[tuple[int, int], RolloutScore] = {}
         with self._session() as s:
             for start in range(0, len(pairs), 250):  # a database limits the parameters of one statement
                 # one row-value IN, a probe of the (run_id, idx) index each: building an OR of
                 # 250 comparisons cost SQLAlchemy more than the database took to answer it
-                query = _OUTCOMES.where(tuple_(_ROLLOUTS.c.run_id, _ROLLOUTS.c.idx).in_(pairs[start:start + 250]))
+                query = _SCORES.where(tuple_(_ROLLOUTS.c.run_id, _ROLLOUTS.c.idx).in_(pairs[start:start + 250]))
                 for row in s.execute(query):
-                    found[(row.run_id, row.at_idx)] = _outcome(row, "at_", row.run_id)
+                    found[(row.run_id, row.at_idx)] = _score(row, "at_", row.run_id)
         return found
 
     def _with_trace_names(self, s: Session, query: Select) -> list[Rollout]:
@@ -1147,14 +1150,14 @@ def _run_info(row: Any, tags: Mapping[str, str]) -> RunInfo:
     )
 
 
-def _outcome(row: Any, prefix: str, run_id: int) -> Outcome | None:
-    """The outcome of a rollout of ``run_id`` in ``row``'s columns ``prefix`` + idx, status, ...
+def _score(row: Any, prefix: str, run_id: int) -> RolloutScore | None:
+    """The score of a rollout of ``run_id`` in ``row``'s columns ``prefix`` + idx, status, ...
     (None: the row holds no rollout)."""
     index = getattr(row, f"{prefix}idx")
     if index is None:
         return None
     reward = getattr(row, f"{prefix}reward")
-    return Outcome(index=index, status=RolloutStatus(getattr(row, f"{prefix}status")),
+    return RolloutScore(index=index, status=RolloutStatus(getattr(row, f"{prefix}status")),
                    reward=math.nan if reward is None else reward, energy=getattr(row, f"{prefix}energy"),
                    metrics=codec.from_json(getattr(row, f"{prefix}metrics"),
                                            f"the metrics of rollout {index} of run {run_id}"),

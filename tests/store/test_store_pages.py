@@ -1,6 +1,6 @@
 """The store's reads for a page of a large store (evopolctl serve, runs list): run_rows (the listing
-columns without config documents), runs_by_id (the page's runs), runs_with_outcomes (every run with
-its best and first rollouts' outcomes, in one statement) and outcomes_at, on SQLite and PostgreSQL."""
+columns without config documents), runs_by_id (the page's runs), runs_with_scores (every run with
+its best and first rollouts' scores, in one statement) and scores_at, on SQLite and PostgreSQL."""
 
 from __future__ import annotations
 
@@ -12,7 +12,7 @@ import pytest
 from sqlalchemy import event
 
 from evopolctl.errors import RunNotFound
-from evopolctl.store import Outcome, RolloutStatus, RunStatus
+from evopolctl.store import RolloutScore, RolloutStatus, RunStatus
 
 
 def test_run_rows_hold_what_list_runs_says_and_filter_alike(store, make_record):
@@ -56,22 +56,22 @@ def test_runs_by_id_keeps_the_order_given_and_leaves_out_unknown_ids(store):
     assert store.runs_by_id([]) == []
 
 
-def test_outcomes_at_finds_each_place_asked_for_and_leaves_out_the_others(store, make_record):
+def test_scores_at_finds_each_place_asked_for_and_leaves_out_the_others(store, make_record):
     runs = [store.create_run(name=None, task="function", config={}, config_hash="h", seed=i).run_id for i in range(140)]
     for run_id in runs:
         for index in range(2):
             store.record(run_id, make_record(index, reward=0.1 * index + 1e-3 * run_id, energy=2.0 + index,
                                              metrics={"sse": run_id + index}), {"s": index})
     wanted = [(run_id, index) for run_id in runs for index in (0, 1, 5)] + [(10**9, 0)]  # more than one statement's
-    found = store.outcomes_at(wanted)
+    found = store.scores_at(wanted)
     assert sorted(found) == sorted((run_id, index) for run_id in runs for index in (0, 1))
     one = store.rollout(runs[7], 1)
-    assert found[(runs[7], 1)] == Outcome(1, RolloutStatus.OK, one.reward, 3.0, {"sse": runs[7] + 1}, resolution=4)
+    assert found[(runs[7], 1)] == RolloutScore(1, RolloutStatus.OK, one.reward, 3.0, {"sse": runs[7] + 1}, resolution=4)
     assert one.reward == 0.1 + 1e-3 * runs[7]
-    assert store.outcomes_at([]) == {}
+    assert store.scores_at([]) == {}
 
 
-def test_runs_with_outcomes_are_list_runs_runs_with_their_best_and_first_rollouts(store, make_record):
+def test_runs_with_scores_are_list_runs_runs_with_their_best_and_first_rollouts(store, make_record):
     empty = store.create_run(name="empty", task="function", config={"group": "g"}, config_hash="h", seed=1)
     learned = store.create_run(name="learned", task="walking", config={"group": "g"}, config_hash="h", seed=2)
     faulty = store.create_run(name="faulty", task="function", config={}, config_hash="h", seed=3)
@@ -83,17 +83,17 @@ def test_runs_with_outcomes_are_list_runs_runs_with_their_best_and_first_rollout
     store.tag_run(faulty.run_id, {"k": "v"})
     for filters in ({}, {"status": ["finished"]}, {"task": "function"}, {"group": "g"}, {"tags": {"k": "v"}},
                     {"name": "*ed"}, {"since": empty.created_at}, {"group_prefix": "g", "status": ["pending"]}):
-        assert [o.run for o in store.runs_with_outcomes(**filters)] == store.list_runs(**filters), filters
-    by_id = {o.run.run_id: o for o in store.runs_with_outcomes()}
+        assert [o.run for o in store.runs_with_scores(**filters)] == store.list_runs(**filters), filters
+    by_id = {o.run.run_id: o for o in store.runs_with_scores()}
     assert (by_id[empty.run_id].best, by_id[empty.run_id].first) == (None, None)
-    assert by_id[learned.run_id].best == Outcome(1, RolloutStatus.OK, 0.7, 9.0, {"m": 1}, resolution=4)
-    assert by_id[learned.run_id].first == Outcome(0, RolloutStatus.OK, 0.2, 10.0, {"m": 0}, resolution=4)
+    assert by_id[learned.run_id].best == RolloutScore(1, RolloutStatus.OK, 0.7, 9.0, {"m": 1}, resolution=4)
+    assert by_id[learned.run_id].first == RolloutScore(0, RolloutStatus.OK, 0.2, 10.0, {"m": 0}, resolution=4)
     first = by_id[faulty.run_id].first  # an aborted rollout's reward reads back as NaN, as a Rollout's
     assert (first.index, first.status, math.isnan(first.reward)) == (0, RolloutStatus.ABORTED, True)
     assert by_id[faulty.run_id].best.index == 1 and by_id[faulty.run_id].run.tags == {"k": "v"}
 
 
-def test_runs_with_outcomes_reads_a_store_in_two_statements_however_many_runs_it_has(store, make_record):
+def test_runs_with_scores_reads_a_store_in_two_statements_however_many_runs_it_has(store, make_record):
     selects: list[str] = []
 
     def seen(_connection, _cursor, statement, *_):
@@ -108,21 +108,21 @@ def test_runs_with_outcomes_reads_a_store_in_two_statements_however_many_runs_it
             store.record(run_id, make_record(0), {})
             store.record(run_id, make_record(1, reward=2.0), {})
         selects.clear()
-        found = store.runs_with_outcomes()
+        found = store.runs_with_scores()
         assert len(found) == n_runs and all(o.best.index == 1 and o.first.index == 0 for o in found)
         counts.append(len(selects))
-    assert counts == [2, 2]  # the runs with their rollouts' outcomes, and their tags
+    assert counts == [2, 2]  # the runs with their rollouts' scores, and their tags
 
 
-def test_outcomes_are_a_runs_rollouts_from_an_index_on_without_knots_or_traces(store, run, make_record):
+def test_scores_are_a_runs_rollouts_from_an_index_on_without_knots_or_traces(store, run, make_record):
     for index in range(5):
         store.record(run.run_id, make_record(index, resolution=3 + index, knots=np.zeros(3 + index), energy=float(index),
                                              status="aborted" if index == 2 else "ok", metrics={"i": index},
                                              traces={"t": np.arange(3.0)}), {})
     for start in (0, 2, 5):
-        want = [Outcome(r.index, r.status, r.reward, r.energy, r.metrics, r.resolution)
+        want = [RolloutScore(r.index, r.status, r.reward, r.energy, r.metrics, r.resolution)
                 for r in store.rollouts(run.run_id, start=start)]
-        assert store.outcomes(run.run_id, start=start) == want and len(want) == 5 - start
-    assert [o.resolution for o in store.outcomes(run.run_id)] == [3, 4, 5, 6, 7]
+        assert store.scores(run.run_id, start=start) == want and len(want) == 5 - start
+    assert [o.resolution for o in store.scores(run.run_id)] == [3, 4, 5, 6, 7]
     with pytest.raises(RunNotFound):
-        store.outcomes(10**9)
+        store.scores(10**9)

@@ -1,5 +1,5 @@
 """`runs list`, `search_runs` and the dashboard's runs page read every run's headline and best
-metrics in one statement (RolloutStore.runs_with_outcomes) and list what reading each run's
+metrics in one statement (RolloutStore.runs_with_scores) and list what reading each run's
 rollouts one by one gave: the same headline values, the same filter matches, the same order, on
 a store of every task kind that needs no extra package (walking, function, obstacles, a python
 task with its own headline), a run whose initial rollout aborted, and a run with no rollouts."""
@@ -16,7 +16,7 @@ from evopolctl.api import search_runs
 from evopolctl.headline import figure_of
 from evopolctl.search import search
 from evopolctl.serve.queries import RunsQuery, runs_page
-from evopolctl.store import Outcome, RolloutRecord, RolloutStatus, RolloutStore, RunOutcomes
+from evopolctl.store import RolloutScore, RolloutRecord, RolloutStatus, RolloutStore, RunScores
 from tests.cli.conftest import RUNS, cli
 from tests.cli.test_everyday import EXAMPLES
 
@@ -62,15 +62,15 @@ def mixed_store(walking_store, tmp_path_factory) -> str:
     return db
 
 
-def one_by_one(store: RolloutStore) -> list[RunOutcomes]:
+def one_by_one(store: RolloutStore) -> list[RunScores]:
     """Every run with its best and first rollouts read as before: each run's rollouts, one by one."""
-    def outcome(run_id: int, index: int | None) -> Outcome | None:
+    def score(run_id: int, index: int | None) -> RolloutScore | None:
         if index is None:
             return None
         r = store.rollout(run_id, index)
-        return Outcome(r.index, r.status, r.reward, r.energy, r.metrics, r.resolution)
+        return RolloutScore(r.index, r.status, r.reward, r.energy, r.metrics, r.resolution)
 
-    return [RunOutcomes(run, outcome(run.run_id, run.best_rollout), outcome(run.run_id, 0 if run.n_rollouts else None))
+    return [RunScores(run, score(run.run_id, run.best_rollout), score(run.run_id, 0 if run.n_rollouts else None))
             for run in store.list_runs()]
 
 
