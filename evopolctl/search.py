@@ -252,9 +252,9 @@ def search(store: RolloutStore, runs: Sequence[RunScores], where: str | None = N
         if key is not None:
             if descending is None:  # headline alone: best first
                 descending = bool(chosen) and not figure_of(chosen[0][2]).lower_is_better
-            present = [c for c in chosen if lookup(c[1], key) is not None]
-            present.sort(key=lambda c: _order(lookup(c[1], key)), reverse=descending)
-            chosen = present + [c for c in chosen if lookup(c[1], key) is None]
+            keyed = [(lookup(c[1], key), c) for c in chosen]
+            present = sorted(((v, c) for v, c in keyed if v is not None), key=lambda vc: _order(vc[0]), reverse=descending)
+            chosen = [c for _, c in present] + [c for v, c in keyed if v is None]
         return [d for d, _, _ in chosen]
 
 

@@ -147,6 +147,9 @@ _WITH_SCORES = (
     .outerjoin(_FIRST, (_FIRST.c.run_id == _RUNS.c.id) & (_FIRST.c.idx == 0))
 )
 _SCORES = select(_ROLLOUTS.c.run_id, *(_ROLLOUTS.c[c].label(f"at_{c}") for c in _SCORE_COLUMNS))
+# where a _WITH_SCORES row holds the best rollout's and the first's columns
+_BEST_AT = slice(len(_RUNS.c), len(_RUNS.c) + len(_SCORE_COLUMNS))
+_FIRST_AT = slice(_BEST_AT.stop, _BEST_AT.stop + len(_SCORE_COLUMNS))
 
 
 class RolloutStore:
@@ -350,7 +353,7 @@ class RolloutStore:
         metrics and sorted by their headlines without reading rollouts run by run."""
         listed = self._listed(_WITH_SCORES, **filters)
         with paused_gc():
-            return [RunScores(run, _score(row, "at_best_", row.id), _score(row, "at_first_", row.id))
+            return [RunScores(run, _score(row[_BEST_AT], run.run_id), _score(row[_FIRST_AT], run.run_id))
                     for run, row in listed]
 
     def _listed(self, query: Select, *, status: Sequence[RunStatus | str] = (), name: str | None = None,
@@ -747,7 +750,7 @@ class RolloutStore:
         query = _SCORES.where(_ROLLOUTS.c.run_id == run_id, _ROLLOUTS.c.idx >= start).order_by(_ROLLOUTS.c.idx)
         with self._session() as s:
             self._run_row(s, run_id)
-            return [_score(row, "at_", run_id) for row in s.execute(query)]
+            return [_score(row[1:], run_id) for row in s.execute(query)]
 
     def rollout(self, run_id: int, index: int) -> Rollout:
         """One rollout of a run.
@@ -773,7 +776,7 @@ class RolloutStore:
                 # 250 comparisons cost SQLAlchemy more than the database took to answer it
                 query = _SCORES.where(tuple_(_ROLLOUTS.c.run_id, _ROLLOUTS.c.idx).in_(pairs[start:start + 250]))
                 for row in s.execute(query):
-                    found[(row.run_id, row.at_idx)] = _score(row, "at_", row.run_id)
+                    found[(row.run_id, row.at_idx)] = _score(row[1:], row.run_id)
         return found
 
     def _with_trace_names(self, s: Session, query: Select) -> list[Rollout]:
@@ -1150,18 +1153,14 @@ def _run_info(row: Any, tags: Mapping[str, str]) -> RunInfo:
     )
 
 
-def _score(row: Any, prefix: str, run_id: int) -> RolloutScore | None:
-    """The score of a rollout of ``run_id`` in ``row``'s columns ``prefix`` + idx, status, ...
-    (None: the row holds no rollout)."""
-    index = getattr(row, f"{prefix}idx")
+def _score(values: Sequence[Any], run_id: int) -> RolloutScore | None:
+    """The score of a rollout of ``run_id`` from its :data:`_SCORE_COLUMNS`' values, in that
+    order (all None where an outer join found no rollout: then None)."""
+    index, status, reward, energy, metrics, resolution = values
     if index is None:
         return None
-    reward = getattr(row, f"{prefix}reward")
-    return RolloutScore(index=index, status=RolloutStatus(getattr(row, f"{prefix}status")),
-                   reward=math.nan if reward is None else reward, energy=getattr(row, f"{prefix}energy"),
-                   metrics=codec.from_json(getattr(row, f"{prefix}metrics"),
-                                           f"the metrics of rollout {index} of run {run_id}"),
-                   resolution=getattr(row, f"{prefix}resolution"))
+    return RolloutScore(index, RolloutStatus(status), math.nan if reward is None else reward, energy,
+                        codec.from_json(metrics, f"the metrics of rollout {index} of run {run_id}"), resolution)
 
 
 def _rollout(row: RolloutModel, trace_names: tuple[str, ...]) -> Rollout:
