@@ -21,7 +21,7 @@ def broken_listing(monkeypatch, db):
     def broken(self, *args, **kwargs):
         return {}["no such key"]
 
-    monkeypatch.setattr(RolloutStore, "list_runs", broken)
+    monkeypatch.setattr(RolloutStore, "runs_with_scores", broken)  # what runs list reads
 
 
 def test_an_unexpected_exception_exits_3_in_one_line_asking_for_a_report(broken_listing, run_cli, db, monkeypatch):
