@@ -161,6 +161,31 @@ class Rollout:
 
 
 @dataclass(frozen=True)
+class RolloutScore:
+    """What a stored rollout scored, without its knots or traces: what a run's headline, a
+    filter on its metrics and a page's curves read. ``reward`` is NaN where it was not finite,
+    as :class:`Rollout`'s; ``resolution`` is its number of knots."""
+
+    index: int
+    status: RolloutStatus
+    reward: float
+    energy: float | None
+    metrics: dict[str, Any]
+    resolution: int
+
+
+@dataclass(frozen=True)
+class RunScores:
+    """A run with the scores of its best rollout (at ``run.best_rollout``) and of its first
+    (index 0), read in one statement
+    (:meth:`~evopolctl.store.store.RolloutStore.runs_with_scores`); None where it has none."""
+
+    run: RunInfo
+    best: RolloutScore | None
+    first: RolloutScore | None
+
+
+@dataclass(frozen=True)
 class Reparametrization:
     """A stored rollout's policy re-fitted at another resolution when the learner grew.
 

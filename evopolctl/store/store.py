@@ -7,6 +7,7 @@ one transaction each, and SQLAlchemy's errors leave it as the project's exceptio
 
 from __future__ import annotations
 
+import collections
 import fnmatch
 import itertools
 import math
@@ -31,6 +32,7 @@ from sqlalchemy.orm import Session, sessionmaker
 
 import evopolctl
 from evopolctl.errors import RunNotFound, StoreError, StoreInputError, control_character
+from evopolctl.gcpause import paused_gc
 from evopolctl.store import codec
 from evopolctl.store.database import (
     BUSY_TIMEOUT_S,
@@ -50,9 +52,11 @@ from evopolctl.store.domain import (
     Reparametrization,
     Rollout,
     RolloutRecord,
+    RolloutScore,
     RolloutStatus,
     RunInfo,
     RunRow,
+    RunScores,
     RunStatus,
 )
 from evopolctl.store.errors import (DuplicateRunName, LeaseLost, RolloutIndexConflict, RolloutNotFound, RunDeleted,
@@ -129,6 +133,23 @@ _ADVANCE_BEST = _ADVANCE.values(
     best_reward=case((_BETTER, bindparam("reward")), else_=_RUNS.c.best_reward),
     best_rollout=case((_BETTER, bindparam("index")), else_=_RUNS.c.best_rollout),
 )
+
+# list_runs' and runs_with_scores' statements (a run's columns, and its best and first rollouts'
+# scores), and scores_at's.
+_ROLLOUTS = RolloutModel.__table__
+_BEST, _FIRST = _ROLLOUTS.alias("best_of_run"), _ROLLOUTS.alias("first_of_run")
+_SCORE_COLUMNS = ("idx", "status", "reward", "energy", "metrics", "resolution")
+_LISTED = select(_RUNS)
+_WITH_SCORES = (
+    select(_RUNS, *(_BEST.c[c].label(f"at_best_{c}") for c in _SCORE_COLUMNS),
+           *(_FIRST.c[c].label(f"at_first_{c}") for c in _SCORE_COLUMNS))
+    .outerjoin(_BEST, (_BEST.c.run_id == _RUNS.c.id) & (_BEST.c.idx == _RUNS.c.best_rollout))
+    .outerjoin(_FIRST, (_FIRST.c.run_id == _RUNS.c.id) & (_FIRST.c.idx == 0))
+)
+_SCORES = select(_ROLLOUTS.c.run_id, *(_ROLLOUTS.c[c].label(f"at_{c}") for c in _SCORE_COLUMNS))
+# where a _WITH_SCORES row holds the best rollout's and the first's columns
+_BEST_AT = slice(len(_RUNS.c), len(_RUNS.c) + len(_SCORE_COLUMNS))
+_FIRST_AT = slice(_BEST_AT.stop, _BEST_AT.stop + len(_SCORE_COLUMNS))
 
 
 class RolloutStore:
@@ -322,16 +343,35 @@ class RolloutStore:
         config_hash
             Learned from the experiment of this :meth:`~evopolctl.config.Experiment.config_hash`.
         """
-        query = _filtered(select(RunModel).order_by(RunModel.id), task=task, group=group, tags=tags, since=since,
-                          group_prefix=group_prefix, config_hash=config_hash)
+        return [run for run, _ in self._listed(_LISTED, status=status, task=task, group=group, tags=tags, name=name,
+                                               since=since, group_prefix=group_prefix, config_hash=config_hash)]
+
+    def runs_with_scores(self, **filters: Any) -> list[RunScores]:
+        """The runs :meth:`list_runs` gives for the same ``filters``, each with the scores of
+        its best rollout and of rollout 0: one statement (a probe of the ``(run_id, idx)``
+        index per rollout), so that a listing of 10 000 runs can be filtered on their best
+        metrics and sorted by their headlines without reading rollouts run by run."""
+        listed = self._listed(_WITH_SCORES, **filters)
+        with paused_gc():
+            return [RunScores(run, _score(row[_BEST_AT], run.run_id), _score(row[_FIRST_AT], run.run_id))
+                    for run, row in listed]
+
+    def _listed(self, query: Select, *, status: Sequence[RunStatus | str] = (), name: str | None = None,
+                group_prefix: str | None = None, **filters: Any) -> list[tuple[RunInfo, Any]]:
+        """(run, the row it was read from) of the runs :meth:`list_runs`'s filters admit, read
+        with ``query`` (the runs' columns, and whatever else it selects)."""
+        query = _filtered(query.order_by(RunModel.id), group_prefix=group_prefix, **filters)
         wanted = {_enum(RunStatus, v, "run status") for v in status}
-        with self._session() as s:
-            rows = [row for row in s.scalars(query) if (name is None or fnmatch.fnmatchcase(row.name, name))
+        with paused_gc(), self._session() as s:  # thousands of rows and runs, no cycles among them
+            result = s.execute(query)
+            # as named tuples: a Row's attribute costs a microsecond, some 20 of them per run
+            plain = collections.namedtuple("Listed", result.keys())._make
+            rows = [row for row in map(plain, result) if (name is None or fnmatch.fnmatchcase(row.name, name))
                     and (group_prefix is None or row.group_name.startswith(group_prefix))]
             tags_of = self._tags(s, [row.id for row in rows])
-            runs = [_run_info(row, tags_of.get(row.id, {})) for row in rows]
+            runs = [(_run_info(row, tags_of.get(row.id, {})), row) for row in rows]
         # the status a reader sees depends on the lease, so it is filtered after reading
-        return [run for run in runs if not wanted or run.status in wanted]
+        return [(run, row) for run, row in runs if not wanted or run.status in wanted]
 
     def run_rows(self, *, status: Sequence[RunStatus | str] = (), task: str | None = None,
                  group: str | None = None, tags: Mapping[str, str] | None = None) -> list[RunRow]:
@@ -699,6 +739,19 @@ class RolloutStore:
             self._run_row(s, run_id)
             return self._with_trace_names(s, query)
 
+    def scores(self, run_id: int, *, start: int = 0) -> list[RolloutScore]:
+        """What a run's rollouts from index ``start`` on scored, by index: :meth:`rollouts`
+        without knots or trace names, what a page that follows a learning run polls for.
+
+        Raises
+        ------
+        RunNotFound
+        """
+        query = _SCORES.where(_ROLLOUTS.c.run_id == run_id, _ROLLOUTS.c.idx >= start).order_by(_ROLLOUTS.c.idx)
+        with self._session() as s:
+            self._run_row(s, run_id)
+            return [_score(row[1:], run_id) for row in s.execute(query)]
+
     def rollout(self, run_id: int, index: int) -> Rollout:
         """One rollout of a run.
 
@@ -713,17 +766,17 @@ class RolloutStore:
                 raise self._rollout_not_found(s, run_id, index)
             return found[0]
 
-    def rollouts_at(self, wanted: Sequence[tuple[int, int]]) -> dict[tuple[int, int], Rollout]:
-        """The rollouts at these ``(run_id, index)`` places, by place; a place with none is left out."""
+    def scores_at(self, wanted: Sequence[tuple[int, int]]) -> dict[tuple[int, int], RolloutScore]:
+        """The scores of the rollouts at these ``(run_id, index)`` places, by place; a place with none is left out."""
         pairs = sorted(set(wanted))
-        found: dict[tuple[int, int], Rollout] = {}
+        found: dict[tuple[int, int], RolloutScore] = {}
         with self._session() as s:
             for start in range(0, len(pairs), 250):  # a database limits the parameters of one statement
                 # one row-value IN, a probe of the (run_id, idx) index each: building an OR of
                 # 250 comparisons cost SQLAlchemy more than the database took to answer it
-                query = select(RolloutModel).where(tuple_(RolloutModel.run_id, RolloutModel.idx).in_(pairs[start:start + 250]))
-                for rollout in self._with_trace_names(s, query):
-                    found[(rollout.run_id, rollout.index)] = rollout
+                query = _SCORES.where(tuple_(_ROLLOUTS.c.run_id, _ROLLOUTS.c.idx).in_(pairs[start:start + 250]))
+                for row in s.execute(query):
+                    found[(row.run_id, row.at_idx)] = _score(row[1:], row.run_id)
         return found
 
     def _with_trace_names(self, s: Session, query: Select) -> list[Rollout]:
@@ -1086,7 +1139,8 @@ def _run_row_of(row: Any, now: datetime) -> RunRow:
                   created_at=_utc(row.created_at), updated_at=_utc(row.updated_at), live=live)
 
 
-def _run_info(row: RunModel, tags: Mapping[str, str]) -> RunInfo:
+def _run_info(row: Any, tags: Mapping[str, str]) -> RunInfo:
+    # row: a RunModel, or a row of the runs table's columns (list_runs reads no ORM objects)
     status, live = _status_read(row, _now())
     return RunInfo(
         run_id=row.id, name=row.name, task=row.task, status=status,
@@ -1097,6 +1151,16 @@ def _run_info(row: RunModel, tags: Mapping[str, str]) -> RunInfo:
         best_reward=row.best_reward, best_rollout=row.best_rollout, resolution=row.resolution,
         group=row.group_name, tags=dict(tags), note=row.note,
     )
+
+
+def _score(values: Sequence[Any], run_id: int) -> RolloutScore | None:
+    """The score of a rollout of ``run_id`` from its :data:`_SCORE_COLUMNS`' values, in that
+    order (all None where an outer join found no rollout: then None)."""
+    index, status, reward, energy, metrics, resolution = values
+    if index is None:
+        return None
+    return RolloutScore(index, RolloutStatus(status), math.nan if reward is None else reward, energy,
+                        codec.from_json(metrics, f"the metrics of rollout {index} of run {run_id}"), resolution)
 
 
 def _rollout(row: RolloutModel, trace_names: tuple[str, ...]) -> Rollout:
