@@ -15,7 +15,7 @@ and a worker that dies can have written nothing half.
 
 Local workers are started by ``forkserver`` (``spawn`` where there is none): nothing of the
 parent is inherited, no SQLite connection in particular. Each watches a pipe whose other end only the parent holds: when
-the parent dies, however it dies, the pipe closes and the worker exits at once. Workers ignore
+the parent dies, however it dies, the pipe closes and the worker exits (within STOP_GRACE_S). Workers ignore
 Ctrl-C; the parent stops them (:meth:`LocalPool.stop`). Backends: ``local`` and ``ray``
 (:mod:`evopolctl.ray_backend`, the optional extra ``ray``), behind one small :class:`Pool`
 interface.
@@ -120,19 +120,25 @@ def _worker_main(conn, lifeline, initializer: Callable | None, initargs: tuple) 
 
     An idle or stopping worker returns, so multiprocessing's exit runs its finalizers (a
     semaphore that numcodecs' Blosc made is released, not left to the resource tracker's
-    "leaked semaphore" warning); only one busy when its parent goes ends at once."""
+    "leaked semaphore" warning). Once the parent has closed the lifeline or died, a worker
+    busy then ends at once, and any other within :data:`STOP_GRACE_S` (a thread of a task's
+    own code cannot hold it)."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C is the parent's to handle: it stops us
     busy, stopping = threading.Event(), threading.Event()
 
     def watch() -> None:
-        # A message asks us to stop after the step in hand. EOF: the parent closed us (our
-        # conn too, so an idle worker's recv ends) or died.
+        # A message asks us to stop after the step in hand; EOF: the parent closed us (our
+        # conn too, so an idle worker's recv ends and it returns) or died.
         try:
             lifeline.recv()
+            stopping.set()
+            lifeline.recv()
         except (EOFError, OSError):
-            if busy.is_set():
-                os._exit(0)
+            pass
         stopping.set()
+        if not busy.is_set():
+            time.sleep(STOP_GRACE_S)  # the main thread returns meanwhile
+        os._exit(0)
 
     threading.Thread(target=watch, daemon=True, name="lifeline").start()
     failure = None

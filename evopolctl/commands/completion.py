@@ -49,7 +49,7 @@ def _runs(ctx: typer.Context) -> list[_Run]:
 
         with store_at(db) as store:
             return [_Run(r.run_id, r.name, r.task, r.group, r.config.get("study")) for r in store.list_runs()]
-    except (EvopolError, OSError, sqlite3.Error, ValueError):
+    except (EvopolError, OSError, sqlite3.Error, ValueError, AttributeError):  # AttributeError: a config not an object
         return []
 
 

@@ -153,6 +153,8 @@ def register(kind: TaskKind) -> TaskKind:
     ValueError
         Another kind is registered under the same name.
     """
+    if kind.name in BUILT_IN and kind.params.__module__ != BUILT_IN[kind.name]:
+        _load_built_in()  # so that the built-in kind is there to refuse another of its name
     known = _KINDS.get(kind.name)
     if known is not None:
         if known != kind:
@@ -184,8 +186,9 @@ def kinds() -> tuple[TaskKind, ...]:
 
 def added_kind_modules() -> tuple[str, ...]:
     """The modules of the kinds registered beyond the built-in ones (the module that defines
-    each one's ``[task]`` table): a worker process imports them to know those kinds. A kind
-    of the main script is left out: multiprocessing imports that script in its workers."""
+    each one's ``[task]`` table, which is to register it, as a kind's one module does): a
+    worker process imports them to know those kinds. A kind of the main script is left out:
+    multiprocessing imports that script in its workers."""
     return tuple(dict.fromkeys(k.params.__module__ for k in _KINDS.values()
                                if k.name not in BUILT_IN and k.params.__module__ not in ("__main__", "__mp_main__")))
 

@@ -55,14 +55,15 @@ def segments_hit(points: np.ndarray, rects: np.ndarray) -> np.ndarray:
 
 def first_blocked(points: np.ndarray, rects: np.ndarray) -> int | None:
     """Index of the first point that cannot be reached, or None: a point outside the unit
-    square, or inside an obstacle, or the end of the first segment that touches one.
+    square (or not finite), or inside an obstacle, or the end of the first segment that
+    touches one.
 
     Parameters
     ----------
     points : array (n, 2)
     rects : array (m, 4) of x0, y0, x1, y1
     """
-    blocked = np.any((points < 0.0) | (points > 1.0), axis=1)
+    blocked = np.any((points < 0.0) | (points > 1.0) | ~np.isfinite(points), axis=1)
     if rects.size:
         x, y = points[:, :1], points[:, 1:]
         blocked |= ((x >= rects[:, 0]) & (x <= rects[:, 2]) & (y >= rects[:, 1]) & (y <= rects[:, 3])).any(axis=1)

@@ -40,7 +40,6 @@ def test_every_built_in_kind_says_what_the_rest_of_evopolctl_asks_of_it():
         validate_experiment({"task": {"kind": "walking"}, "schedule": {"knots_from": 2}})
 
 
-@pytest.mark.slow
 def test_the_kinds_are_named_without_importing_them_and_listed_in_one_order_whichever_loads_first():
     probe = ("import sys; from evopolctl.kinds import kind_names; names = kind_names(); "
              "assert 'numpy' not in sys.modules and 'evopolctl.kinds.walking' not in sys.modules, sorted(sys.modules); "
@@ -52,6 +51,20 @@ def test_the_kinds_are_named_without_importing_them_and_listed_in_one_order_whic
     assert named == listed == ["function", "obstacles", "walking", "python", "gymnasium"]
 
 
+def test_a_kind_that_takes_a_built_in_name_is_refused_where_it_registers_not_later():
+    probe = ("from evopolctl.kinds.function import FunctionTaskParams\n"
+             "from evopolctl.kinds import TaskKind, kind_of, kinds, register\n"
+             "try:\n    register(TaskKind('walking', FunctionTaskParams, build='x:y', cyclic=False))\n"
+             "except ValueError as exc:\n    print(exc)\n"
+             "print([k.name for k in kinds()], kind_of('walking').build)")
+    proc = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 0, proc.stderr
+    refused, listed = proc.stdout.splitlines()
+    assert refused == "task kind 'walking' is registered already (by evopolctl.tasks.walking:WalkingTask)"
+    assert listed == "['function', 'obstacles', 'walking', 'python', 'gymnasium'] evopolctl.tasks.walking:WalkingTask"
+
+
+@pytest.mark.slow
 def test_a_new_task_kind_is_one_module_that_learns_compares_lists_and_reports(tmp_path):
     db = f"sqlite:///{tmp_path / 'tiny.db'}"
     exp = tmp_path / "tiny.toml"

@@ -288,3 +288,35 @@ def test_workers_that_stored_traces_end_cleanly_and_leave_no_semaphore_behind(tm
     assert "leaked" not in proc.stderr and "Warning" not in proc.stderr, proc.stderr
     with RolloutStore(str(tmp_path / "c.db"), create=False) as store:
         assert all(store.traces(r.run_id, 0) for r in store.list_runs())  # the workers did encode traces
+
+
+HOLDER = '''
+import threading, time
+
+def hold():  # a task's own code that starts a thread and never ends it
+    threading.Thread(target=time.sleep, args=(3600,), daemon=False).start()
+
+def one():
+    yield 1
+'''
+
+PARENT = '''
+import os, signal, sys
+import holder
+from evopolctl.workers import LocalPool
+pool = LocalPool(1, holder.hold)
+pool.submit("k", holder.one)
+print(pool.next().value, pool._workers[0].process.pid, flush=True)
+os.kill(os.getpid(), signal.SIGKILL)
+'''
+
+
+@pytest.mark.exclusive
+def test_an_idle_worker_whose_parent_was_killed_ends_though_a_thread_of_its_task_lives(tmp_path):
+    (tmp_path / "holder.py").write_text(HOLDER)
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(tmp_path), os.environ.get("PYTHONPATH", "")])}
+    proc = subprocess.run([sys.executable, "-c", PARENT], capture_output=True, text=True, timeout=120, env=env)
+    assert proc.returncode == -signal.SIGKILL, proc.stderr
+    value, pid = proc.stdout.split()
+    assert value == "1"
+    assert wait_gone([int(pid)], 5.0) < 2.0
