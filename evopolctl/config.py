@@ -112,12 +112,6 @@ def _task_union() -> object:
 TaskParams = _task_union()
 
 
-def __getattr__(name: str) -> object:
-    if name == "TASK_KINDS":  # the kinds registered now, a task kind's module may add one
-        return kind_names()
-    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
-
-
 class Experiment(StrictParams):
     """One experiment file."""
 

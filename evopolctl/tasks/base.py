@@ -10,8 +10,9 @@ from typing import Protocol, runtime_checkable
 
 import numpy as np
 
-from evopolctl.execution import Outcome, RolloutStatus
+from evopolctl.execution import Outcome
 from evopolctl.policy import SplinePolicy
+from evopolctl.status import RolloutStatus
 
 __all__ = ["Outcome", "RolloutStatus", "SeededTask", "Task", "rollout_seed"]
 

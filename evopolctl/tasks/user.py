@@ -36,8 +36,9 @@ import numpy as np
 from evopolctl.config import PythonTaskParams, UserTaskParams
 from evopolctl.errors import BadInput, ResumeRefused, RolloutAborted
 from evopolctl.kinds import kind_of
-from evopolctl.execution import Outcome, RolloutStatus
+from evopolctl.execution import Outcome
 from evopolctl.policy import SplinePolicy
+from evopolctl.status import RolloutStatus
 
 #: The entry-point group under which installed packages register their tasks.
 ENTRY_POINT_GROUP = "evopolctl.tasks"

@@ -33,7 +33,8 @@ from evopolctl.energy import EnergyVariant
 from evopolctl.errors import ConfigError, GaitError
 from evopolctl.gait import GaitPattern, plan_gait
 from evopolctl.policy import SplinePolicy
-from evopolctl.execution import Executor, Outcome, RolloutStatus
+from evopolctl.execution import Executor, Outcome
+from evopolctl.status import RolloutStatus
 
 #: Executor traces kept per rollout (downsampled to ``trace_step``): what the report draws.
 KEPT_TRACES = ("t", "com", "com_planned", "zmp_measured", "zmp_ref", "foot_left", "foot_right", "contact",

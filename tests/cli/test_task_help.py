@@ -2,7 +2,7 @@
 
 import re
 
-from evopolctl.config import TASK_KINDS
+from evopolctl.kinds import kind_names
 
 from tests.cli.conftest import cli
 
@@ -12,4 +12,4 @@ def test_runs_list_task_help_names_every_task_kind_python_and_gymnasium_too():
     # the help wraps inside a box: the option's text, its lines joined
     text = " ".join(help_text.replace("\u2502", " ").split())
     assert re.search(r"--task <str> Only runs of this task: function, obstacles, walking, python, gymnasium\.", text), text
-    assert set(TASK_KINDS) == {"function", "obstacles", "walking", "python", "gymnasium"}
+    assert set(kind_names()) == {"function", "obstacles", "walking", "python", "gymnasium"}
