@@ -39,7 +39,6 @@ import copy
 import ctypes
 import functools
 import math
-import os
 import threading
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
@@ -51,7 +50,7 @@ import numpy as np
 
 from evopolctl.coman import DRIVE, GRAVITY, Side, coulomb_friction
 from evopolctl.gait.body import whole_body_com
-from evopolctl.sim import mjcf
+from evopolctl.sim import mjcf, native
 from evopolctl.sim.feedforward import DriveReference, InverseDynamics
 from evopolctl.sim.model import ComanModel, index_model
 
@@ -330,10 +329,10 @@ class ClosedLoop:
         self._correction = np.zeros(cm.model.nu)
         self._ctrl = data.ctrl
         self._step = 0
-        native = _native()
-        self._context = None if native is None else _context(native, cm, data, tick, stabilizer, friction,
-                                                             self._correction)
-        self._callback = self._python if self._context is None else native.control
+        compiled = _native()
+        self._context = None if compiled is None else _context(compiled, cm, data, tick, stabilizer, friction,
+                                                               self._correction)
+        self._callback = self._python if self._context is None else compiled.control
 
     @property
     def step(self) -> int:
@@ -392,35 +391,21 @@ class _Context:
 class _Native:
     """The compiled closed loop (the ``_closed_loop`` extension) reached through ctypes."""
 
-    def __init__(self, path: str):
-        lib = ctypes.CDLL(path)
+    def __init__(self, lib: ctypes.CDLL):
         self.set = lib.closed_loop_set
         self.set.argtypes, self.set.restype = [ctypes.c_void_p], None
         self.control = ctypes.CFUNCTYPE(None, ctypes.c_void_p, ctypes.c_void_p)(("closed_loop_control", lib))
-        mujoco_lib = ctypes.CDLL(_mujoco_library())  # the library the bindings loaded: one set of globals
-        self.mj_jac = ctypes.cast(mujoco_lib.mj_jac, ctypes.c_void_p).value
-
-
-def _mujoco_library() -> str:
-    folder = os.path.dirname(mujoco.__file__)
-    names = [n for n in os.listdir(folder) if n.startswith(("libmujoco.so", "libmujoco.")) or n == "mujoco.dll"]
-    if not names:
-        raise OSError(f"no MuJoCo library in {folder}")
-    return os.path.join(folder, sorted(names)[0])
+        self.mj_jac = native.mujoco_function("mj_jac")
 
 
 @functools.cache
 def _native() -> _Native | None:
-    """The compiled closed loop, or None where the extension was not built (a machine without a
-    C compiler when evopolctl was installed): the Python twin runs then."""
-    try:
-        from evopolctl.sim import _closed_loop
-        return _Native(_closed_loop.__file__)
-    except (ImportError, OSError, AttributeError):
-        return None
+    """The compiled closed loop, or None where the extension was not built: the Python twin runs then."""
+    lib = native.extension("evopolctl.sim._closed_loop")
+    return None if lib is None else _Native(lib)
 
 
-def _context(native: _Native, cm: ComanModel, data: mujoco.MjData, tick: int, stabilizer: Stabilizer | None,
+def _context(compiled: _Native, cm: ComanModel, data: mujoco.MjData, tick: int, stabilizer: Stabilizer | None,
              friction: LoadFriction | None, correction: np.ndarray) -> _Context:
     """The C context of a :class:`ClosedLoop`: pointers into ``data``, ``cm.model`` and the
     parts' state (shared, so both sides see every write), and into copies of their references."""
@@ -435,7 +420,7 @@ def _context(native: _Native, cm: ComanModel, data: mujoco.MjData, tick: int, st
         arrays.append(np.ascontiguousarray(a, dtype=dtype))
         return arrays[-1].ctypes.data
 
-    f = _Fields(model=m._address, mj_jac=native.mj_jac, step=0, tick=tick, nu=m.nu, nv=m.nv,
+    f = _Fields(model=m._address, mj_jac=compiled.mj_jac, step=0, tick=tick, nu=m.nu, nv=m.nv,
                 ctrl=view(data.ctrl), qpos=view(data.qpos), qvel=view(data.qvel),
                 actuator_force=view(data.actuator_force), correction=view(correction))
     if stabilizer is not None:

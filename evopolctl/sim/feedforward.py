@@ -13,10 +13,17 @@ points (below the ankles) is found from the free joint's six equations; each sup
 carries the share a_i of W (force a_i f at its sole point s_i, moment a_i m_Q), with
 sum a_i = 1 and sum a_i s_i = Q (:func:`load_shares`; the stance sole point in single
 support). The shares' sum about Q is W, so the free joint is balanced exactly.
+
+MuJoCo's calls per sample (``mj_inverse``, ``mj_jac``, ``mj_kinematics``) run in C where the
+extension is built (``_feedforward.c``: the same calls, so the same numbers to the bit, without
+the GIL, so the physics of one chunk and the feed-forward of the next share two cores), and in
+Python otherwise.
 """
 
 from __future__ import annotations
 
+import ctypes
+import functools
 from dataclasses import dataclass
 
 import mujoco
@@ -24,7 +31,7 @@ import numpy as np
 
 from evopolctl.coman import Side
 from evopolctl.errors import GaitError
-from evopolctl.sim import mjcf
+from evopolctl.sim import mjcf, native
 from evopolctl.sim.model import ComanModel
 
 
@@ -56,6 +63,42 @@ class DriveReference:
     link_torque: np.ndarray
     deflection: np.ndarray
     qpos: np.ndarray
+
+
+class _Data(ctypes.Structure):
+    """``Data`` of _feedforward.c, field for field: a model, its data and views into the data."""
+
+    _fields_ = [(name, kind) for names, kind in (
+        ("model data mj_inverse mj_kinematics mj_jac", ctypes.c_void_p), ("nq nv nsite", ctypes.c_int),
+        ("qpos qvel qacc qfrc_inverse site_xpos", ctypes.c_void_p),
+    ) for name in names.split()]
+
+
+@functools.cache
+def _native() -> ctypes.CDLL | None:
+    """The compiled loops, or None where the extension was not built: the Python loops run then."""
+    lib = native.extension("evopolctl.sim._feedforward")
+    if lib is not None:
+        lib.inverse_rows.argtypes = [ctypes.c_void_p, ctypes.c_long, *[ctypes.c_void_p] * 6, ctypes.c_int,
+                                     ctypes.c_int, *[ctypes.c_void_p] * 3]
+        lib.site_positions.argtypes = [ctypes.c_void_p, ctypes.c_long, ctypes.c_void_p, ctypes.c_void_p]
+        lib.inverse_rows.restype = lib.site_positions.restype = None
+    return lib
+
+
+def _data(m: mujoco.MjModel, d: mujoco.MjData) -> _Data:
+    """The C side's view of ``d`` (``d`` must outlive it)."""
+    return _Data(model=m._address, data=d._address, mj_inverse=native.mujoco_function("mj_inverse"),
+                 mj_kinematics=native.mujoco_function("mj_kinematics"), mj_jac=native.mujoco_function("mj_jac"),
+                 nq=m.nq, nv=m.nv, nsite=m.nsite, qpos=d.qpos.ctypes.data, qvel=d.qvel.ctypes.data,
+                 qacc=d.qacc.ctypes.data, qfrc_inverse=d.qfrc_inverse.ctypes.data, site_xpos=d.site_xpos.ctypes.data)
+
+
+def _pointer(a: np.ndarray, dtype=np.float64) -> int:
+    """The address of ``a``'s data; C reads it row after row, so it must be contiguous."""
+    if a.dtype != dtype or not a.flags.c_contiguous:
+        raise TypeError("an array handed to _feedforward.c must be contiguous and of its dtype")
+    return a.ctypes.data
 
 
 def _runs(mask: np.ndarray) -> list[tuple[int, int]]:
@@ -94,12 +137,16 @@ def load_shares(cm: ComanModel, qpos: np.ndarray, contact: np.ndarray, zmp: np.n
     sites = [mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_SITE, mjcf.sole_site(s)) for s in (Side.LEFT, Side.RIGHT)]
     n = qpos.shape[0]
     site_xpos = np.empty((n, m.nsite, 3))
-    d_qpos, d_xpos = d.qpos, d.site_xpos  # views into d, taken once: each attribute read makes a new one
-    for i in range(n):
-        d_qpos[:] = qpos[i]
-        mujoco.mj_kinematics(m, d)
-        site_xpos[i] = d_xpos
-    soles = site_xpos[:, sites]
+    compiled = _native()
+    if compiled is not None:
+        compiled.site_positions(ctypes.byref(_data(m, d)), n, _pointer(qpos), _pointer(site_xpos))
+    else:
+        d_qpos, d_xpos = d.qpos, d.site_xpos  # views into d, taken once: each attribute read makes a new one
+        for i in range(n):
+            d_qpos[:] = qpos[i]
+            mujoco.mj_kinematics(m, d)
+            site_xpos[i] = d_xpos
+    soles = np.ascontiguousarray(site_xpos[:, sites])  # C reads it row after row
     seg = soles[:, 0, :2] - soles[:, 1, :2]
     u = np.einsum("ij,ij->i", zmp - soles[:, 1, :2], seg) / np.maximum(np.einsum("ij,ij->i", seg, seg), 1e-12)
     share = contact[:, 0].astype(float)  # single support: 1 on the left foot, 0 on the right
@@ -184,6 +231,8 @@ class InverseDynamics:
         self._bodies = [mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, mjcf.foot_body(side))
                         for side in (Side.LEFT, Side.RIGHT)]
         self._data = mujoco.MjData(cm.inverse_model)
+        self._native = _native()
+        self._c = None if self._native is None else _data(cm.inverse_model, self._data)
         self._qfrc = np.empty((n, m.nv))  # joint torques of the planned motion, rows [0, _solved) final
         self._solved = 0
 
@@ -216,15 +265,21 @@ class InverseDynamics:
         qfrc = np.empty((b - a, nv))
         jac_q = np.zeros((b - a, 2, 3, nv))  # translational, rotational Jacobian at the point Q
         jac_feet = np.zeros((b - a, 2, 2, 3, nv))  # per foot, at its sole point
-        d_qpos, d_qvel, d_qacc, d_qfrc = d.qpos, d.qvel, d.qacc, d.qfrc_inverse  # views, taken once
-        for j, i in enumerate(range(a, b)):
-            d_qpos[:], d_qvel[:], d_qacc[:] = rigid_qpos[i], qvel[i], qacc[i]
-            mujoco.mj_inverse(mi, d)
-            qfrc[j] = d_qfrc
-            mujoco.mj_jac(mi, d, jac_q[j, 0], jac_q[j, 1], q_point[i], bodies[0])  # root columns: any body
-            for k in (0, 1):
-                if supports[j, k]:
-                    mujoco.mj_jac(mi, d, jac_feet[j, k, 0], jac_feet[j, k, 1], soles[i, k], bodies[k])
+        if self._native is not None:
+            self._native.inverse_rows(
+                ctypes.byref(self._c), b - a,
+                *(_pointer(x[a:b]) for x in (rigid_qpos, qvel, qacc, q_point, soles)),
+                _pointer(supports, np.bool_), *bodies, *(_pointer(x) for x in (qfrc, jac_q, jac_feet)))
+        else:
+            d_qpos, d_qvel, d_qacc, d_qfrc = d.qpos, d.qvel, d.qacc, d.qfrc_inverse  # views, taken once
+            for j, i in enumerate(range(a, b)):
+                d_qpos[:], d_qvel[:], d_qacc[:] = rigid_qpos[i], qvel[i], qacc[i]
+                mujoco.mj_inverse(mi, d)
+                qfrc[j] = d_qfrc
+                mujoco.mj_jac(mi, d, jac_q[j, 0], jac_q[j, 1], q_point[i], bodies[0])  # root columns: any body
+                for k in (0, 1):
+                    if supports[j, k]:
+                        mujoco.mj_jac(mi, d, jac_feet[j, k, 0], jac_feet[j, k, 1], soles[i, k], bodies[k])
         # The free joint's six equations: the contact wrench about Q, (force, moment) per sample.
         root = jac_q[..., :6].reshape(b - a, 6, 6).transpose(0, 2, 1)
         wrench = np.linalg.solve(root, qfrc[:, :6, None])

@@ -145,3 +145,33 @@ def test_inverse_dynamics_by_ranges_equals_the_whole_motion_to_the_bit(coman, sh
     for name in whole.__dataclass_fields__:
         np.testing.assert_array_equal(np.concatenate([getattr(r, name) for r in parts]), getattr(whole, name),
                                       err_msg=name)
+
+
+def test_the_compiled_feedforward_loops_are_built_where_evopolctl_is_installed():
+    """setup.py builds them (optional=True hides a failed build: this test does not)."""
+    from evopolctl.sim import feedforward
+
+    assert feedforward._native() is not None
+
+
+def test_the_compiled_feedforward_gives_the_python_loops_numbers_to_the_bit(coman, short_pattern):
+    """_feedforward.c makes MuJoCo's calls of InverseDynamics._solve and load_shares: the same
+    references, bit for bit, by ranges (as an executor asks) and over the whole motion."""
+    from unittest import mock
+
+    from evopolctl.sim import feedforward
+
+    p = short_pattern
+    args = (coman, p.waist, p.joints, p.contact, p.zmp_ref, p.dt)
+    compiled = feedforward.InverseDynamics(*args)
+    parts = [compiled.reference(a, b) for a, b in ((0, 7), (7, 400), (400, p.n))]
+    with mock.patch.object(feedforward, "_native", lambda: None):
+        python = feedforward.inverse_dynamics(*args)
+        shares, soles = feedforward.load_shares(coman, python.qpos, p.contact, p.zmp_ref)
+    assert compiled.shares[:, 0].tobytes() != np.zeros(p.n).tobytes()  # both feet carry load somewhere
+    compiled_shares, compiled_soles = feedforward.load_shares(coman, python.qpos, p.contact, p.zmp_ref)
+    assert compiled_shares.tobytes() == shares.tobytes() and compiled_soles.tobytes() == soles.tobytes()
+    for name in python.__dataclass_fields__:
+        joined = np.concatenate([getattr(r, name) for r in parts])
+        assert joined.tobytes() == getattr(python, name).tobytes(), name
+    assert np.abs(python.motor_torque).max() > 1.0  # a motion with load: the comparison is not of zeros
