@@ -220,10 +220,10 @@ def sole_points(link_angle: np.ndarray, base_pos: np.ndarray, quat: np.ndarray |
     quat : ndarray, shape (n, 4) or None
         Waist orientation (w, x, y, z); None: upright.
     """
-    from evopolctl.gait.ik import fk  # numpy only; kept out of the module's import for light readers
+    from evopolctl.gait.ik import sole_point  # numpy only; kept out of the module's import for light readers
 
     rot = None if quat is None else quat_to_matrix(quat)
-    return np.stack([fk(link_angle[:, 6 * i:6 * i + 6], side, base_pos, rot).sole
+    return np.stack([sole_point(link_angle[:, 6 * i:6 * i + 6], side, base_pos, rot)
                      for i, side in enumerate((Side.LEFT, Side.RIGHT))], axis=1)
 
 

@@ -9,7 +9,7 @@ from hypothesis import strategies as st
 from evopolctl.coman import GEOMETRY as G
 from evopolctl.coman import LEG_JOINTS, Side, joint_limits
 from evopolctl.errors import GaitError
-from evopolctl.gait.ik import fk, ik, leg_trig
+from evopolctl.gait.ik import fk, ik, leg_trig, sole_point
 from evopolctl.gait.params import GaitParams
 from evopolctl.gait.pattern import plan_gait
 
@@ -84,6 +84,19 @@ def test_fk_matches_the_chain_of_homogeneous_transforms(seed, side):
     chain = fk(q[None], side)
     np.testing.assert_allclose(chain.sole[0], m[:3, 3], atol=1e-14)
     np.testing.assert_allclose(chain.foot_rot[0], m[:3, :3], atol=1e-14)
+
+
+@settings(max_examples=50, deadline=None)
+@given(seed=st.integers(0, 2**32 - 1), side=st.sampled_from(list(Side)))
+def test_sole_point_is_the_chain_of_homogeneous_transforms_for_any_waist_pose(seed, side):
+    rng = np.random.default_rng(seed)
+    lims = _limits(side)
+    q = rng.uniform(lims[:, 0], lims[:, 1], size=(20, 6))
+    waist = rng.uniform(-1.0, 1.0, (20, 3))
+    waist_rot = _rot(2, rng.uniform(-np.pi, np.pi, 20)) @ _rot(1, rng.uniform(-0.5, 0.5, 20)) @ _rot(0, rng.uniform(-0.5, 0.5, 20))
+    for rot in (None, waist_rot):
+        expected = [waist[i] + (np.eye(3) if rot is None else rot[i]) @ _transform_chain(q[i], side)[:3, 3] for i in range(20)]
+        np.testing.assert_allclose(sole_point(q, side, waist, rot), expected, atol=1e-14)
 
 
 @settings(max_examples=50, deadline=None)
