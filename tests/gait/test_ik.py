@@ -35,6 +35,16 @@ def _limits(side, knee_min=0.05):
     return lims
 
 
+def _random_poses(seed, side, n):
+    """n random leg poses within the joint limits, waist positions and waist orientations."""
+    rng = np.random.default_rng(seed)
+    lims = _limits(side)
+    q = rng.uniform(lims[:, 0], lims[:, 1], size=(n, 6))
+    waist = rng.uniform(-1.0, 1.0, (n, 3))
+    waist_rot = _rot(2, rng.uniform(-np.pi, np.pi, n)) @ _rot(1, rng.uniform(-0.5, 0.5, n)) @ _rot(0, rng.uniform(-0.5, 0.5, n))
+    return q, waist, waist_rot
+
+
 def _transform_chain(q, side):
     """The chain written as 4x4 homogeneous transforms, one sample: an independent FK."""
     def T(rot=np.eye(3), pos=(0.0, 0.0, 0.0)):
@@ -89,11 +99,7 @@ def test_fk_matches_the_chain_of_homogeneous_transforms(seed, side):
 @settings(max_examples=50, deadline=None)
 @given(seed=st.integers(0, 2**32 - 1), side=st.sampled_from(list(Side)))
 def test_sole_point_is_the_chain_of_homogeneous_transforms_for_any_waist_pose(seed, side):
-    rng = np.random.default_rng(seed)
-    lims = _limits(side)
-    q = rng.uniform(lims[:, 0], lims[:, 1], size=(20, 6))
-    waist = rng.uniform(-1.0, 1.0, (20, 3))
-    waist_rot = _rot(2, rng.uniform(-np.pi, np.pi, 20)) @ _rot(1, rng.uniform(-0.5, 0.5, 20)) @ _rot(0, rng.uniform(-0.5, 0.5, 20))
+    q, waist, waist_rot = _random_poses(seed, side, 20)
     for rot in (None, waist_rot):
         expected = [waist[i] + (np.eye(3) if rot is None else rot[i]) @ _transform_chain(q[i], side)[:3, 3] for i in range(20)]
         np.testing.assert_allclose(sole_point(q, side, waist, rot), expected, atol=1e-14)
@@ -102,12 +108,7 @@ def test_sole_point_is_the_chain_of_homogeneous_transforms_for_any_waist_pose(se
 @settings(max_examples=50, deadline=None)
 @given(seed=st.integers(0, 2**32 - 1), side=st.sampled_from(list(Side)))
 def test_ik_round_trip_through_fk_for_any_waist_and_foot_pose(seed, side):
-    rng = np.random.default_rng(seed)
-    n = 200
-    lims = _limits(side)
-    q = rng.uniform(lims[:, 0], lims[:, 1], size=(n, 6))
-    waist = rng.uniform(-1.0, 1.0, (n, 3))
-    waist_rot = _rot(2, rng.uniform(-np.pi, np.pi, n)) @ _rot(1, rng.uniform(-0.5, 0.5, n)) @ _rot(0, rng.uniform(-0.5, 0.5, n))
+    q, waist, waist_rot = _random_poses(seed, side, 200)
     chain = fk(q, side, waist, waist_rot)
     back = ik(waist, chain.sole, side, waist_rot, chain.foot_rot)
     assert np.abs(back - q).max() < 1e-10
@@ -168,11 +169,7 @@ def _assert_trig_of_angles(*args):
 @settings(max_examples=20, deadline=None)
 @given(seed=st.integers(0, 2**32 - 1), side=st.sampled_from(list(Side)))
 def test_leg_trig_gives_the_cosines_and_sines_of_the_ik_angles_for_rotated_waist_and_foot(seed, side):
-    rng = np.random.default_rng(seed)
-    lims = _limits(side)
-    q = rng.uniform(lims[:, 0], lims[:, 1], size=(50, 6))
-    waist = rng.uniform(-1.0, 1.0, (50, 3))
-    waist_rot = _rot(2, rng.uniform(-np.pi, np.pi, 50)) @ _rot(0, rng.uniform(-0.5, 0.5, 50))
+    q, waist, waist_rot = _random_poses(seed, side, 50)
     chain = fk(q, side, waist, waist_rot)
     _assert_trig_of_angles(waist, chain.sole, side, waist_rot, chain.foot_rot)
 
