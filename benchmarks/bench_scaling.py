@@ -1,6 +1,6 @@
 """Scaling: comparisons on 1 and 2 workers; rollouts/s into each store.
 
-    python benchmarks/bench_scaling.py [--seeds 20] [--postgres URL]
+    python benchmarks/bench_scaling.py [--seeds 20] [--postgres URL] [--ray]
 
 Timed with one worker and with two, in the same run, each on a fresh store, and checked to
 give the same results:
@@ -12,7 +12,9 @@ give the same results:
 - the walking comparison of runs/walking-short.toml (2 seeds x fixed/evolving, 8 rollouts
   per run) on SQLite, where the rollouts (MuJoCo) dominate but the workers' start-up weighs;
 - the walking comparison of runs/walking-sim.toml cut to 30 rollouts per run (2 seeds x
-  fixed/evolving, 120 full walks), where the start-up is paid once for a minute of rollouts.
+  fixed/evolving, 120 full walks), where the start-up is paid once for a minute of rollouts;
+  with ``--ray`` also on 2 Ray actors (a local Ray instance started by the comparison, its
+  start-up included), against the local pool of 2 workers.
 
 Each comparison runs in a fresh process, timed with its CPU seconds (its own, and with all its
 workers'): with workers the parent is the store's only writer, so on two idle cores 2 workers
@@ -40,18 +42,20 @@ from evopolctl.comparison import run_comparison
 from evopolctl.config import load_experiment
 from evopolctl.loop import learn, start_run
 from evopolctl.store.store import RolloutStore
+from evopolctl.workers import Backend
 
 from bench_learning import merge_results
 
 RUNS = Path(__file__).resolve().parents[1] / "runs"
 
 
-def timed_comparison(db: str, seeds: int, workers: int, file: Path = RUNS / "function.toml") -> dict:
+def timed_comparison(db: str, seeds: int, workers: int, file: Path = RUNS / "function.toml",
+                     backend: Backend = Backend.LOCAL) -> dict:
     """One comparison in a fresh process (its start-up, and its workers', included): wall
     seconds, the process's own CPU seconds, the CPU seconds of it and all its workers, and
     the final mean reward per variant."""
     t0 = time.perf_counter()
-    out = subprocess.run([sys.executable, __file__, "--one", db, str(seeds), str(workers), str(file)],
+    out = subprocess.run([sys.executable, __file__, "--one", db, str(seeds), str(workers), str(file), backend.value],
                          capture_output=True, text=True, check=True).stdout
     return {**json.loads(out.splitlines()[-1]), "wall_s": time.perf_counter() - t0}
 
@@ -75,7 +79,7 @@ def descendants_cpu(root: int) -> dict[int, float]:
     return found
 
 
-def one_comparison(db: str, seeds: int, workers: int, file: Path) -> None:
+def one_comparison(db: str, seeds: int, workers: int, file: Path, backend: Backend) -> None:
     """The body of :func:`timed_comparison`'s process: prints its figures as JSON. Its
     workers' CPU is sampled every 50 ms while they live (the last sample counts)."""
     seen: dict[int, float] = {}
@@ -88,7 +92,7 @@ def one_comparison(db: str, seeds: int, workers: int, file: Path) -> None:
     sampler = threading.Thread(target=sample, daemon=True)
     sampler.start()
     with RolloutStore(db) as store:
-        doc = run_comparison(store, load_experiment(file), seeds=seeds, workers=workers, group="bench")
+        doc = run_comparison(store, load_experiment(file), seeds=seeds, workers=workers, backend=backend, group="bench")
     done.set()
     sampler.join()
     own = time.process_time()
@@ -124,13 +128,14 @@ def fresh_postgres(admin_url: str, name: str) -> tuple[str, callable]:
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--seeds", type=int, default=20)
-    ap.add_argument("--one", nargs=4, metavar=("DB", "SEEDS", "WORKERS", "FILE"), help=argparse.SUPPRESS)
+    ap.add_argument("--one", nargs=5, metavar=("DB", "SEEDS", "WORKERS", "FILE", "BACKEND"), help=argparse.SUPPRESS)
     ap.add_argument("--postgres", default=os.environ.get("EVOPOL_TEST_POSTGRES"),
                     help="admin URL of a PostgreSQL server (a database is created and dropped)")
+    ap.add_argument("--ray", action="store_true", help="also the longer walking comparison on 2 Ray actors (the ray extra)")
     args = ap.parse_args()
     if args.one:
-        db, seeds, workers, file = args.one
-        return one_comparison(db, int(seeds), int(workers), Path(file))
+        db, seeds, workers, file, backend = args.one
+        return one_comparison(db, int(seeds), int(workers), Path(file), Backend(backend))
     out: dict = {"seeds": args.seeds, "cpus": os.cpu_count()}
     def both(name: str, dbs: tuple[str, str], seeds: int, file: Path = RUNS / "function.toml") -> None:
         one, two = timed_comparison(dbs[0], seeds, 1, file), timed_comparison(dbs[1], seeds, 2, file)
@@ -155,6 +160,13 @@ def main() -> None:
         longer.write_text((RUNS / "walking-sim.toml").read_text().replace("n_iter = 179", "n_iter = 29", 1))
         both("compare_walking_sim_30_rollouts_2_seeds_sqlite", (str(folder / "s1.db"), str(folder / "s2.db")), 2,
              longer)
+        if args.ray:
+            local = out["compare_walking_sim_30_rollouts_2_seeds_sqlite"]["workers_2"]
+            ray = timed_comparison(str(folder / "r2.db"), 2, 2, longer, Backend.RAY)
+            assert ray["final_mean"] == local["final_mean"], (ray, local)
+            out["compare_walking_sim_30_rollouts_2_seeds_ray"] = {"ray_2": ray, "over_local_2": ray["wall_s"] / local["wall_s"]}
+            print(f"the same on 2 Ray actors: {ray['wall_s']:.1f} s, {ray['wall_s'] / local['wall_s']:.2f}x the local "
+                  f"pool's {local['wall_s']:.1f} s (load average {os.getloadavg()[0]:.1f}; same results)")
         out["rollouts_per_s"] = {"sqlite": rollouts_per_second(str(folder / "rate.db"))}
     if args.postgres:
         dbs = [fresh_postgres(args.postgres, f"evopol_bench_{i}") for i in range(3)]

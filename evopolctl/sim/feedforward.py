@@ -132,29 +132,73 @@ def load_shares(cm: ComanModel, qpos: np.ndarray, contact: np.ndarray, zmp: np.n
     soles : ndarray, shape (n, 2, 3)
         World positions of the (left, right) sole points, m.
     """
-    m = cm.model
-    d = mujoco.MjData(m)
-    sites = [mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_SITE, mjcf.sole_site(s)) for s in (Side.LEFT, Side.RIGHT)]
-    n = qpos.shape[0]
-    site_xpos = np.empty((n, m.nsite, 3))
-    compiled = _native()
-    if compiled is not None:
-        compiled.site_positions(ctypes.byref(_data(m, d)), n, _pointer(qpos), _pointer(site_xpos))
-    else:
-        d_qpos, d_xpos = d.qpos, d.site_xpos  # views into d, taken once: each attribute read makes a new one
-        for i in range(n):
-            d_qpos[:] = qpos[i]
-            mujoco.mj_kinematics(m, d)
-            site_xpos[i] = d_xpos
-    soles = np.ascontiguousarray(site_xpos[:, sites])  # C reads it row after row
-    seg = soles[:, 0, :2] - soles[:, 1, :2]
-    u = np.einsum("ij,ij->i", zmp - soles[:, 1, :2], seg) / np.maximum(np.einsum("ij,ij->i", seg, seg), 1e-12)
-    share = contact[:, 0].astype(float)  # single support: 1 on the left foot, 0 on the right
-    for a, b in _runs(contact.all(axis=1)):
-        start = share[a - 1] - u[a] if a > 0 else 0.0
-        end = share[b] - u[b - 1] if b < n else 0.0
-        share[a:b] = u[a:b] + np.linspace(start, end, b - a)
-    return np.clip(share, 0.0, 1.0), soles
+    shares = LoadShares(cm, qpos, contact, zmp)
+    shares.locate(qpos.shape[0])
+    return shares.share, shares.soles
+
+
+class LoadShares:
+    """:func:`load_shares` of a motion, a range of samples at a time: a double support's
+    offset needs the sole points at its two ends only, so the kinematics of the rest of a
+    motion waits until a range needs it (as :class:`InverseDynamics`'s does). Any ranges give
+    the same numbers, to the bit, as the whole motion at once. Parameters as :func:`load_shares`.
+
+    Attributes
+    ----------
+    share, soles : ndarray, shapes (n,) and (n, 2, 3)
+        As :func:`load_shares` returns them; rows ``[0, located)`` are final.
+    """
+
+    def __init__(self, cm: ComanModel, qpos: np.ndarray, contact: np.ndarray, zmp: np.ndarray):
+        m = cm.model
+        self._m, self._d, self._qpos, self._zmp = m, mujoco.MjData(m), qpos, zmp
+        self._sites = [mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_SITE, mjcf.sole_site(s)) for s in (Side.LEFT, Side.RIGHT)]
+        n = qpos.shape[0]
+        self.share = contact[:, 0].astype(float)  # single support: 1 on the left foot, 0 on the right
+        self.soles = np.empty((n, 2, 3))
+        self.located = 0
+        self._ramps = []  # (a, b, the offset along the double support [a, b)); share[a - 1], share[b] single
+        for a, b in _runs(contact.all(axis=1)):
+            ends = np.array([a, b - 1])
+            u = self._along(self._sole_points(ends), ends)
+            start = self.share[a - 1] - u[0] if a > 0 else 0.0
+            end = self.share[b] - u[1] if b < n else 0.0
+            self._ramps.append((a, b, np.linspace(start, end, b - a)))
+
+    def _sole_points(self, rows: np.ndarray | slice) -> np.ndarray:
+        m, d, qpos = self._m, self._d, np.ascontiguousarray(self._qpos[rows])
+        site_xpos = np.empty((qpos.shape[0], m.nsite, 3))
+        compiled = _native()
+        if compiled is not None:
+            compiled.site_positions(ctypes.byref(_data(m, d)), qpos.shape[0], _pointer(qpos), _pointer(site_xpos))
+        else:
+            d_qpos, d_xpos = d.qpos, d.site_xpos  # views into d, taken once: each attribute read makes a new one
+            for i in range(qpos.shape[0]):
+                d_qpos[:] = qpos[i]
+                mujoco.mj_kinematics(m, d)
+                site_xpos[i] = d_xpos
+        return site_xpos[:, self._sites]
+
+    def _along(self, soles: np.ndarray, rows: np.ndarray | slice) -> np.ndarray:
+        """Where the planned ZMP lies along the segment from the right sole point to the left, 0 to 1."""
+        seg = soles[:, 0, :2] - soles[:, 1, :2]
+        return (np.einsum("ij,ij->i", self._zmp[rows] - soles[:, 1, :2], seg)
+                / np.maximum(np.einsum("ij,ij->i", seg, seg), 1e-12))
+
+    def locate(self, stop: int) -> None:
+        """Make rows up to ``stop`` final."""
+        lo, hi = self.located, stop
+        if hi <= lo:
+            return
+        self.soles[lo:hi] = soles = self._sole_points(slice(lo, hi))
+        u = self._along(soles, slice(lo, hi))
+        share = self.share
+        for a, b, ramp in self._ramps:
+            if a < hi and b > lo:
+                first, last = max(a, lo), min(b, hi)
+                share[first:last] = u[first - lo:last - lo] + ramp[first - a:last - a]
+        share[lo:hi] = np.clip(share[lo:hi], 0.0, 1.0)
+        self.located = hi
 
 
 def _derivatives(x: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray]:
@@ -224,10 +268,9 @@ class InverseDynamics:
         # rigid pass: the whole motion on the motor side
         self._qvel[:, cm.motor_dof], self._qacc[:, cm.motor_dof] = self._link_speed, la
 
-        share, self._soles = load_shares(cm, self._rigid_qpos, contact, zmp)
-        self._shares = np.column_stack([share, 1.0 - share])
-        self._q_point = self._shares[:, 0, None] * self._soles[:, 0] + self._shares[:, 1, None] * self._soles[:, 1]
-        self._supports = self._shares > 0.0
+        self._loads = LoadShares(cm, self._rigid_qpos, contact, zmp)  # rows as _solve needs them
+        self._shares, self._q_point = np.empty((n, 2)), np.empty((n, 3))
+        self._supports = np.empty((n, 2), dtype=bool)
         self._bodies = [mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, mjcf.foot_body(side))
                         for side in (Side.LEFT, Side.RIGHT)]
         self._data = mujoco.MjData(cm.inverse_model)
@@ -244,20 +287,34 @@ class InverseDynamics:
     @property
     def shares(self) -> np.ndarray:
         """(left, right) share of the ground reaction per sample, shape (n, 2) (:func:`load_shares`)."""
+        self._locate(self.n)
         return self._shares
 
     @property
     def soles(self) -> np.ndarray:
         """World positions of the (left, right) sole points per sample, m, shape (n, 2, 3)."""
-        return self._soles
+        self._locate(self.n)
+        return self._loads.soles
+
+    def _locate(self, stop: int) -> None:
+        """The load shares and the point Q of the samples up to ``stop``."""
+        loads, lo = self._loads, self._loads.located
+        if stop <= lo:
+            return
+        loads.locate(stop)
+        share, soles = loads.share[lo:stop], loads.soles[lo:stop]
+        self._shares[lo:stop] = shares = np.column_stack([share, 1.0 - share])
+        self._q_point[lo:stop] = shares[:, 0, None] * soles[:, 0] + shares[:, 1, None] * soles[:, 1]
+        self._supports[lo:stop] = shares > 0.0
 
     def _solve(self, stop: int) -> None:
         """Joint torques (contact loads taken off) of the samples up to ``stop``."""
         a, b = self._solved, stop
         if b <= a:
             return
+        self._locate(b)
         mi, d, nv = self._cm.inverse_model, self._data, self._cm.model.nv
-        rigid_qpos, qvel, qacc, q_point, soles = self._rigid_qpos, self._qvel, self._qacc, self._q_point, self._soles
+        rigid_qpos, qvel, qacc, q_point, soles = self._rigid_qpos, self._qvel, self._qacc, self._q_point, self._loads.soles
         supports, bodies = self._supports[a:b], self._bodies
         # MuJoCo's calls alone in the loop, each writing into its row of a preallocated array;
         # the linear algebra runs over the range afterwards (the same LAPACK and BLAS calls
