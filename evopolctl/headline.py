@@ -9,25 +9,34 @@ leads with the reward.
 
 from __future__ import annotations
 
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
 from evopolctl.kinds import REWARD, Figure, kind_of
-from evopolctl.store.domain import Rollout, RolloutScore, RolloutStatus, RunInfo, RunScores
+from evopolctl.store.domain import ListedRun, Rollout, RolloutScore, RolloutStatus, RunInfo, RunScores
 
 if TYPE_CHECKING:  # SQLAlchemy: not for Tab completion, which builds the commands that import this
     from evopolctl.store.store import RolloutStore
 
-__all__ = ["REWARD", "Figure", "Headline", "figure_of", "headline", "headline_of", "headlines", "headlines_of"]
+__all__ = ["REWARD", "Figure", "Headline", "figure_of", "headline", "headline_of", "headlines", "headlines_of",
+           "task_figure"]
 
 
 def figure_of(run: RunInfo) -> Figure:
     """The figure ``run``'s task leads with: its kind's (:attr:`~evopolctl.kinds.base.TaskKind.figure`),
     a python task's declared one, else the reward."""
-    kind = kind_of(run.task)
+    return task_figure(run.task, lambda: run.config)
+
+
+def task_figure(task: str, config: Callable[[], dict]) -> Figure:
+    """:func:`figure_of` a run of ``task`` whose config document ``config()`` gives: called
+    only for a task whose kind names no figure (a sort of 10 000 runs by headline decodes
+    the configs of python tasks alone)."""
+    kind = kind_of(task)
     if kind is not None and kind.figure is not None:
         return kind.figure
-    declared = run.config.get("experiment", {}).get("task", {}).get("headline")
+    declared = config().get("experiment", {}).get("task", {}).get("headline")
     if declared:
         return Figure(declared["metric"], declared["metric"], declared.get("unit", ""),
                       declared.get("lower_is_better", True))
@@ -113,7 +122,7 @@ def headlines(store: RolloutStore, runs: list[RunInfo]) -> dict[int, Headline]:
                                 for run in runs])
 
 
-def headlines_of(store: RolloutStore, scores: list[RunScores]) -> dict[int, Headline]:
+def headlines_of(store: RolloutStore, scores: Sequence[RunScores | ListedRun]) -> dict[int, Headline]:
     """The :class:`Headline` of each run of ``scores`` (by run id), from the best and first
     rollouts read with it (:meth:`~evopolctl.store.store.RolloutStore.runs_with_scores`)."""
     result = {}

@@ -16,14 +16,15 @@ from __future__ import annotations
 
 import math
 import re
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
+from functools import cached_property
 from typing import TYPE_CHECKING, Any
 
 from evopolctl.errors import BadInput
 from evopolctl.gcpause import paused_gc
-from evopolctl.headline import Headline, figure_of, headlines, headlines_of
-from evopolctl.store.domain import RunInfo, RunScores
+from evopolctl.headline import Figure, Headline, headlines, headlines_of, task_figure
+from evopolctl.store.domain import ListedRun, RunInfo
 
 if TYPE_CHECKING:  # SQLAlchemy: not for Tab completion, which builds the commands that import this
     from evopolctl.store.store import RolloutStore
@@ -50,6 +51,12 @@ def run_docs(store: RolloutStore, runs: Sequence[RunInfo]) -> list[dict]:
     return [run_doc(run, heads[run.run_id]) for run in runs]
 
 
+def listed_docs(store: RolloutStore, runs: Sequence[ListedRun]) -> list[dict]:
+    """:func:`run_doc` of each listed run (the headlines from the scores listed with it)."""
+    heads = headlines_of(store, runs)
+    return [run_doc(listed.run, heads[listed.row.run_id]) for listed in runs]
+
+
 # -- the filter language ----------------------------------------------------------------------
 
 _TOKEN = re.compile(r"""\s*(?:(?P<op><=|>=|==|!=|<|>|=)|(?P<paren>[()])|(?P<str>'[^']*'|"[^"]*")
@@ -73,7 +80,7 @@ class Comparison:
     op: str
     value: Any
 
-    def __call__(self, record: dict) -> bool:
+    def __call__(self, record: Record) -> bool:
         found, value = lookup(record, self.key), self.value
         if found is None:
             return False
@@ -88,11 +95,11 @@ class Comparison:
 
 @dataclass(frozen=True)
 class Either:
-    left: Callable[[dict], bool]
-    right: Callable[[dict], bool]
+    left: Callable[[Record], bool]
+    right: Callable[[Record], bool]
     both: bool  # True: and, False: or
 
-    def __call__(self, record: dict) -> bool:
+    def __call__(self, record: Record) -> bool:
         return (self.left(record) and self.right(record)) if self.both else (self.left(record) or self.right(record))
 
 
@@ -112,7 +119,7 @@ def _tokens(text: str) -> list[Token]:
     return [*found, Token("end", "", len(text))]
 
 
-def parse(text: str) -> Callable[[dict], bool]:
+def parse(text: str) -> Callable[[Record], bool]:
     """The predicate of a filter (module docstring); BadInput names the offending token."""
     tokens, pos = _tokens(text), 0
 
@@ -125,14 +132,14 @@ def parse(text: str) -> Callable[[dict], bool]:
         pos += 1
         return tokens[pos - 1]
 
-    def joined(word: str, inner: Callable[[], Callable[[dict], bool]]) -> Callable[[dict], bool]:
+    def joined(word: str, inner: Callable[[], Callable[[Record], bool]]) -> Callable[[Record], bool]:
         result = inner()
         while tokens[pos].kind == "word" and tokens[pos].text.lower() == word:
             take()
             result = Either(result, inner(), both=word == "and")
         return result
 
-    def factor() -> Callable[[dict], bool]:
+    def factor() -> Callable[[Record], bool]:
         token = take()
         if token.text == "(":
             inside = joined("or", lambda: joined("and", factor))
@@ -174,15 +181,91 @@ def _number(text: str) -> float | None:
 
 # -- records: what a key names ----------------------------------------------------------------
 
-def record(doc: dict, run: RunInfo, best_metrics: dict) -> dict:
-    """What a filter's keys look up for one run: its doc's fields (the headline's value as
-    ``headline``), its best rollout's metrics, its tags and its experiment's settings."""
-    return {"fields": {**doc, "headline": doc["headline_value"], "best": doc["headline_value"]},
-            "metrics": best_metrics, "tags": dict(run.tags), "settings": run.config.get("experiment", {})}
+#: The fields of a run's doc that its listing row holds as they are (``status`` as its text).
+_ROW_FIELDS = frozenset(("run_id", "name", "task", "n_rollouts", "best_reward", "best_rollout", "group",
+                         "created_at", "updated_at"))
+#: The names by which a filter reads the headline's value among a doc's fields.
+_HEADLINE_NAMES = ("headline", "best", "headline_value")
 
 
-def lookup(rec: dict, key: str) -> Any:
-    """The value ``key`` names in a :func:`record`, or None."""
+class Record:
+    """What a filter's keys look up for one listed run (:func:`lookup`): its doc's fields (the
+    headline's value as ``headline``), its best rollout's metrics, its tags and its
+    experiment's settings, as ``record["fields"]``, ``["metrics"]``, ``["tags"]``,
+    ``["settings"]``. Each part is read when a key first needs it, and a field from the
+    cheapest source that has it (the run's row, its headline's value, else its whole doc),
+    so that sorting 10 000 runs by headline decodes no config document of a built-in task.
+
+    Parameters
+    ----------
+    store
+        Where a run whose rollout 0 aborted finds its initial policy's figure (``doc``).
+    listed
+        The run, as :meth:`~evopolctl.store.store.RolloutStore.runs_with_scores` lists it.
+    fields
+        The names of a doc's fields with ``headline`` and ``best`` (the same for every run).
+    """
+
+    def __init__(self, store: RolloutStore, listed: ListedRun, fields: frozenset[str]) -> None:
+        self.store, self.listed, self._names = store, listed, fields
+
+    def __getitem__(self, part: str) -> Any:  # what lookup reads: "fields", "metrics", "tags", "settings"
+        return getattr(self, part)
+
+    @cached_property
+    def doc(self) -> dict:
+        """The run's :func:`run_doc`, what a listing shows of it."""
+        return listed_docs(self.store, [self.listed])[0]
+
+    @cached_property
+    def figure(self) -> Figure:
+        return task_figure(self.listed.row.task, lambda: self.listed.config)
+
+    @cached_property
+    def fields(self) -> _Fields:
+        return _Fields(self, self._names)
+
+    @cached_property
+    def metrics(self) -> Mapping[str, Any]:
+        return {} if self.listed.best is None else self.listed.best.metrics
+
+    @property
+    def tags(self) -> Mapping[str, str]:
+        return self.listed.tags
+
+    @cached_property
+    def settings(self) -> dict:
+        return self.listed.config.get("experiment", {})
+
+    @cached_property
+    def headline_value(self) -> float | None:
+        """The doc's ``headline_value`` (:func:`~evopolctl.headline.headline_of`'s best) read
+        from the best rollout alone."""
+        best = self.listed.best
+        return None if best is None or self.listed.row.best_rollout is None else self.figure.value(best)
+
+
+class _Fields:
+    """A :class:`Record`'s fields: ``in`` and ``[]`` of the dict ``{**doc, "headline": value,
+    "best": value}``, each value from the cheapest source that holds it."""
+
+    def __init__(self, record: Record, names: frozenset[str]) -> None:
+        self._record, self._names = record, names
+
+    def __contains__(self, key: str) -> bool:
+        return key in self._names
+
+    def __getitem__(self, key: str) -> Any:
+        row = self._record.listed.row
+        if key in _HEADLINE_NAMES:
+            return self._record.headline_value
+        if key == "status":
+            return row.status.value
+        return getattr(row, key) if key in _ROW_FIELDS else self._record.doc[key]
+
+
+def lookup(rec: Record, key: str) -> Any:
+    """The value ``key`` names in a :class:`Record`, or None."""
     for prefix, where in (("metrics.", "metrics"), ("tags.", "tags"), ("params.", "settings")):
         if key.startswith(prefix):
             return _scalar(_setting(rec[where], key[len(prefix):]) if where == "settings" else rec[where].get(key[len(prefix):]))
@@ -213,9 +296,19 @@ def _scalar(value: Any) -> Any:
 
 # -- searching --------------------------------------------------------------------------------
 
-def search(store: RolloutStore, runs: Sequence[RunScores], where: str | None = None,
+def search(store: RolloutStore, runs: Sequence[ListedRun], where: str | None = None,
            sort: str | None = None) -> list[dict]:
-    """The :func:`run_doc` of each of ``runs`` that ``where`` admits, in ``sort``'s order.
+    """The :func:`run_doc` of each of ``runs`` that ``where`` admits, in ``sort``'s order
+    (:func:`matches`' docs)."""
+    with paused_gc():  # thousands of docs, no cycles among them
+        return listed_docs(store, [match.listed for match in matches(store, runs, where, sort)])
+
+
+def matches(store: RolloutStore, runs: Sequence[ListedRun], where: str | None = None,
+            sort: str | None = None) -> list[Record]:
+    """The :class:`Record` of each of ``runs`` that ``where`` admits, in ``sort``'s order. Only
+    what the keys of ``where`` and ``sort`` name is read of each run; a record's ``doc`` is
+    built when asked for (a page asks for its own runs' alone).
 
     Parameters
     ----------
@@ -237,25 +330,26 @@ def search(store: RolloutStore, runs: Sequence[RunScores], where: str | None = N
     """
     predicate = None if where is None else parse(where)
     key, descending = _sort_key(sort)
-    with paused_gc():  # thousands of docs and records, no cycles among them
-        heads = headlines_of(store, list(runs))
-        docs = [run_doc(o.run, heads[o.run.run_id]) for o in runs]
+    with paused_gc():  # thousands of records, no cycles among them
+        # every doc has the same fields: the first run's names them
+        names = frozenset(Record(store, runs[0], frozenset()).doc) | {"headline", "best"} if runs else frozenset()
+        records = [Record(store, listed, names) for listed in runs]
         if predicate is None and key is None:
-            return docs
-        records = [record(d, o.run, {} if o.best is None else dict(o.best.metrics)) for d, o in zip(docs, runs)]
-        for option, names in (("--where", keys_of(where) if where else []), ("--sort", [key] if key else [])):
-            unknown = next((n for n in names if records and all(lookup(rec, n) is None for rec in records)), None)
+            return records
+        for option, wanted in (("--where", keys_of(where) if where else []), ("--sort", [key] if key else [])):
+            unknown = next((n for n in wanted if all(lookup(rec, n) is None for rec in records)), None)
             if unknown is not None:
                 raise BadInput(f"{option} {unknown!r}: no listed run has it (a run's field, a metric of its best rollout, "
                                "tags.KEY, or a setting such as learner.n_iter, sim.spring_stiffness)")
-        chosen = [(d, rec, o.run) for d, rec, o in zip(docs, records, runs) if predicate is None or predicate(rec)]
+        chosen = [rec for rec in records if predicate is None or predicate(rec)]
         if key is not None:
             if descending is None:  # headline alone: best first
-                descending = bool(chosen) and not figure_of(chosen[0][2]).lower_is_better
-            keyed = [(lookup(c[1], key), c) for c in chosen]
-            present = sorted(((v, c) for v, c in keyed if v is not None), key=lambda vc: _order(vc[0]), reverse=descending)
-            chosen = [c for _, c in present] + [c for v, c in keyed if v is None]
-        return [d for d, _, _ in chosen]
+                descending = bool(chosen) and not chosen[0].figure.lower_is_better
+            keyed = [(lookup(rec, key), rec) for rec in chosen]
+            present = sorted(((v, rec) for v, rec in keyed if v is not None), key=lambda vr: _order(vr[0]),
+                             reverse=descending)
+            chosen = [rec for _, rec in present] + [rec for v, rec in keyed if v is None]
+        return chosen
 
 
 def _sort_key(sort: str | None) -> tuple[str | None, bool | None]:

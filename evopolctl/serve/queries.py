@@ -13,9 +13,10 @@ from typing import Any
 import numpy as np
 
 from evopolctl.errors import BadInput
+from evopolctl.gcpause import paused_gc
 from evopolctl.headline import figure_of, headline
 from evopolctl.policy import SplinePolicy, knot_positions
-from evopolctl.search import run_docs, search
+from evopolctl.search import matches, run_docs
 from evopolctl.store.domain import Rollout, RunInfo, RunStatus
 from evopolctl.store.store import RolloutStore
 
@@ -57,7 +58,9 @@ def runs_page(store: RolloutStore, q: RunsQuery) -> tuple[list[dict], int]:
     Each doc is :func:`evopolctl.search.run_doc`'s, with ``live`` (a process holds the run)
     and ``duration_s`` (from creation to the last write). The filters and sorts of a run's row
     are done before any run is read; a ``where`` filter or another sort key reads them all,
-    as ``runs list`` does (:meth:`~evopolctl.store.store.RolloutStore.runs_with_scores`).
+    as ``runs list`` does (:meth:`~evopolctl.store.store.RolloutStore.runs_with_scores`), but
+    decodes of each only what its keys name, and builds the docs of the page's runs alone
+    (:func:`evopolctl.search.matches`).
     """
     try:
         statuses = tuple(RunStatus(s) for s in q.status)
@@ -73,11 +76,11 @@ def runs_page(store: RolloutStore, q: RunsQuery) -> tuple[list[dict], int]:
         docs = run_docs(store, store.runs_by_id(list(live)))
         return [_listed(d, live[d["run_id"]]) for d in docs], len(rows)
     runs = store.runs_with_scores(status=statuses, task=q.task, group=q.group, tags=q.tags)
-    docs = search(store, runs, where=q.where, sort=None if field_of else f"{q.sort} {'desc' if q.descending else 'asc'}")
-    if field_of is not None:
-        docs.sort(key=lambda d: _order(d, field_of), reverse=q.descending)
-    live = {o.run.run_id for o in runs if o.run.holder is not None}
-    return [_listed(d, d["run_id"] in live) for d in docs[first:first + q.per_page]], len(docs)
+    with paused_gc():  # thousands of records, no cycles among them
+        found = matches(store, runs, where=q.where, sort=None if field_of else f"{q.sort} {'desc' if q.descending else 'asc'}")
+        if field_of is not None:
+            found.sort(key=lambda m: _order(vars(m.listed.row), field_of), reverse=q.descending)
+        return [_listed(m.doc, m.listed.row.live) for m in found[first:first + q.per_page]], len(found)
 
 
 def _order(fields: dict, name: str) -> tuple[int, Any]:

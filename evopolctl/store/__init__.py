@@ -12,7 +12,7 @@ import importlib
 _WHERE = {
     "DEFAULT_DB": "database", "head_revision": "database", "resolve_url": "database",
     "schema_revision": "database", "upgrade": "database",
-    "Reparametrization": "domain", "Rollout": "domain", "RolloutRecord": "domain", "RolloutScore": "domain",
+    "ListedRun": "domain", "Reparametrization": "domain", "Rollout": "domain", "RolloutRecord": "domain", "RolloutScore": "domain",
     "RolloutStatus": "domain", "RunInfo": "domain", "RunRow": "domain", "RunScores": "domain", "RunStatus": "domain",
     "DuplicateRunName": "errors", "RolloutIndexConflict": "errors", "RolloutNotFound": "errors",
     "TraceCorrupted": "errors",

@@ -59,6 +59,9 @@ SHUFFLE_ZLIB = "shuffle-zlib"
 TRACE_KINDS = "biufc"
 #: Kinds whose second differences compress (as integers of the same size).
 _DELTA_KINDS = "iuf"
+# json.loads' scanner called directly: the same reading of a document without the layers above
+# it, which cost as much as scanning a run's metrics (a listing of 10 000 runs decodes 20 000)
+_scan = json.JSONDecoder().scan_once
 
 _COMPRESSOR = Blosc(cname="zstd", clevel=1, shuffle=Blosc.SHUFFLE)
 #: Judges whether a trace compresses: lz4 takes 8 us on 4 kB, zstd 26 us.
@@ -242,6 +245,12 @@ def from_json(text: str, what: str) -> Any:
         When the stored text is not JSON (a row edited or damaged outside evopolctl); the
         message names ``what``.
     """
+    try:
+        value, end = _scan(text, 0)
+        if end == len(text):
+            return value
+    except (StopIteration, TypeError, ValueError):
+        pass  # not plain JSON text: json.loads says what is wrong, or reads what surrounds it
     try:
         return json.loads(text)
     except (TypeError, ValueError) as exc:

@@ -10,6 +10,7 @@ from collections.abc import Mapping
 from dataclasses import dataclass, field
 from datetime import datetime
 from enum import Enum
+from functools import cached_property
 from typing import TYPE_CHECKING, Any
 
 from evopolctl.status import RolloutStatus
@@ -183,6 +184,46 @@ class RunScores:
     run: RunInfo
     best: RolloutScore | None
     first: RolloutScore | None
+
+
+class ListedRun:
+    """A run of a listing with its best and first rollouts' scores
+    (:meth:`~evopolctl.store.store.RolloutStore.runs_with_scores`), all read in one statement
+    but decoded when first asked for: ``row`` (its listing columns) and ``tags`` at once;
+    ``config`` (its config document), ``run`` (its :class:`RunInfo`), ``best`` and ``first``
+    (as :class:`RunScores`', their metrics decoded) on first use. A sort or filter of 10 000
+    runs so decodes only what its keys need, and everything only for the runs it shows.
+
+    Parameters
+    ----------
+    row, tags
+        The run's listing columns and its tags, as ``run`` will have them.
+    source
+        What the rest is decoded from (the store's row of the run).
+    decode
+        The store's decoder, one for all runs of a listing: ``decode.config(source)``,
+        ``decode.run(listed, config)``, ``decode.best(source)``, ``decode.first(source)``
+        (None where the run has no such rollout); each is called once at most.
+    """
+
+    def __init__(self, row: RunRow, tags: Mapping[str, str], source: Any, decode: Any) -> None:
+        self.row, self.tags, self.source, self._decode = row, tags, source, decode
+
+    @cached_property
+    def config(self) -> dict[str, Any]:
+        return self._decode.config(self.source)
+
+    @cached_property
+    def run(self) -> RunInfo:
+        return self._decode.run(self, self.config)
+
+    @cached_property
+    def best(self) -> RolloutScore | None:
+        return self._decode.best(self.source)
+
+    @cached_property
+    def first(self) -> RolloutScore | None:
+        return self._decode.first(self.source)
 
 
 @dataclass(frozen=True)

@@ -49,6 +49,7 @@ from evopolctl.store.database import (
 )
 from evopolctl.store.domain import (
     Lease,
+    ListedRun,
     Reparametrization,
     Rollout,
     RolloutRecord,
@@ -56,7 +57,6 @@ from evopolctl.store.domain import (
     RolloutStatus,
     RunInfo,
     RunRow,
-    RunScores,
     RunStatus,
 )
 from evopolctl.store.errors import (DuplicateRunName, LeaseLost, RolloutIndexConflict, RolloutNotFound, RunDeleted,
@@ -343,23 +343,27 @@ class RolloutStore:
         config_hash
             Learned from the experiment of this :meth:`~evopolctl.config.Experiment.config_hash`.
         """
-        return [run for run, _ in self._listed(_LISTED, status=status, task=task, group=group, tags=tags, name=name,
-                                               since=since, group_prefix=group_prefix, config_hash=config_hash)]
+        return [_run_info(row, tags_of, read) for row, read, tags_of in
+                self._listed(_LISTED, status=status, task=task, group=group, tags=tags, name=name, since=since,
+                             group_prefix=group_prefix, config_hash=config_hash)]
 
-    def runs_with_scores(self, **filters: Any) -> list[RunScores]:
+    def runs_with_scores(self, **filters: Any) -> list[ListedRun]:
         """The runs :meth:`list_runs` gives for the same ``filters``, each with the scores of
         its best rollout and of rollout 0: one statement (a probe of the ``(run_id, idx)``
         index per rollout), so that a listing of 10 000 runs can be filtered on their best
-        metrics and sorted by their headlines without reading rollouts run by run."""
+        metrics and sorted by their headlines without reading rollouts run by run. Each
+        run's config document and its rollouts' metrics are decoded when first asked for
+        (:class:`~evopolctl.store.domain.ListedRun`)."""
         listed = self._listed(_WITH_SCORES, **filters)
         with paused_gc():
-            return [RunScores(run, _score(row[_BEST_AT], run.run_id), _score(row[_FIRST_AT], run.run_id))
-                    for run, row in listed]
+            return [ListedRun(read, tags, row, _Listed) for row, read, tags in listed]
 
     def _listed(self, query: Select, *, status: Sequence[RunStatus | str] = (), name: str | None = None,
-                group_prefix: str | None = None, **filters: Any) -> list[tuple[RunInfo, Any]]:
-        """(run, the row it was read from) of the runs :meth:`list_runs`'s filters admit, read
-        with ``query`` (the runs' columns, and whatever else it selects)."""
+                group_prefix: str | None = None,
+                **filters: Any) -> list[tuple[Any, RunRow, dict[str, str]]]:
+        """(the row read, its :class:`RunRow`, its tags) of the runs :meth:`list_runs`'s filters
+        admit, read with ``query`` (the runs' columns, and whatever else it selects); the leases
+        of all are judged at one moment."""
         query = _filtered(query.order_by(RunModel.id), group_prefix=group_prefix, **filters)
         wanted = {_enum(RunStatus, v, "run status") for v in status}
         with paused_gc(), self._session() as s:  # thousands of rows and runs, no cycles among them
@@ -369,9 +373,10 @@ class RolloutStore:
             rows = [row for row in map(plain, result) if (name is None or fnmatch.fnmatchcase(row.name, name))
                     and (group_prefix is None or row.group_name.startswith(group_prefix))]
             tags_of = self._tags(s, [row.id for row in rows])
-            runs = [(_run_info(row, tags_of.get(row.id, {})), row) for row in rows]
+            now = _now()
+            runs = [(row, _run_row_of(row, now), tags_of.get(row.id, {})) for row in rows]
         # the status a reader sees depends on the lease, so it is filtered after reading
-        return [(run, row) for run, row in runs if not wanted or run.status in wanted]
+        return [run for run in runs if not wanted or run[1].status in wanted]
 
     def run_rows(self, *, status: Sequence[RunStatus | str] = (), task: str | None = None,
                  group: str | None = None, tags: Mapping[str, str] | None = None) -> list[RunRow]:
@@ -1139,18 +1144,44 @@ def _run_row_of(row: Any, now: datetime) -> RunRow:
                   created_at=_utc(row.created_at), updated_at=_utc(row.updated_at), live=live)
 
 
-def _run_info(row: Any, tags: Mapping[str, str]) -> RunInfo:
-    # row: a RunModel, or a row of the runs table's columns (list_runs reads no ORM objects)
-    status, live = _status_read(row, _now())
+def _config(row: Any) -> dict[str, Any]:
+    return codec.from_json(row.config, f"the config of run {row.id}")
+
+
+def _run_info(row: Any, tags: Mapping[str, str], read: RunRow | None = None,
+              config: dict[str, Any] | None = None) -> RunInfo:
+    # row: a RunModel, or a row of the runs table's columns (list_runs reads no ORM objects);
+    # read: its RunRow, if made already (a listing judges all its runs' leases at one moment);
+    # config: its config document, if decoded already
+    read = _run_row_of(row, _now()) if read is None else read
     return RunInfo(
-        run_id=row.id, name=row.name, task=row.task, status=status,
-        holder=(row.lease_host, row.lease_pid) if live else None,
-        config=codec.from_json(row.config, f"the config of run {row.id}"), config_hash=row.config_hash, seed=row.seed,
-        code_version=row.code_version, host=row.host, created_at=_utc(row.created_at),
-        updated_at=_utc(row.updated_at), n_rollouts=row.n_rollouts,
+        run_id=row.id, name=row.name, task=row.task, status=read.status,
+        holder=(row.lease_host, row.lease_pid) if read.live else None,
+        config=_config(row) if config is None else config, config_hash=row.config_hash, seed=row.seed,
+        code_version=row.code_version, host=row.host, created_at=read.created_at,
+        updated_at=read.updated_at, n_rollouts=row.n_rollouts,
         best_reward=row.best_reward, best_rollout=row.best_rollout, resolution=row.resolution,
         group=row.group_name, tags=dict(tags), note=row.note,
     )
+
+
+class _Listed:
+    """How a :class:`ListedRun` of :meth:`RolloutStore.runs_with_scores` decodes the rest of
+    its row (its ``source``): one for all, so that a listing makes no object per run for it."""
+
+    config = staticmethod(_config)
+
+    @staticmethod
+    def run(listed: ListedRun, config: dict[str, Any]) -> RunInfo:
+        return _run_info(listed.source, listed.tags, listed.row, config)
+
+    @staticmethod
+    def best(row: Any) -> RolloutScore | None:
+        return _score(row[_BEST_AT], row.id)
+
+    @staticmethod
+    def first(row: Any) -> RolloutScore | None:
+        return _score(row[_FIRST_AT], row.id)
 
 
 def _score(values: Sequence[Any], run_id: int) -> RolloutScore | None:

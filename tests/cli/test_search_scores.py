@@ -14,9 +14,9 @@ import pytest
 
 from evopolctl.api import search_runs
 from evopolctl.headline import figure_of
-from evopolctl.search import search
-from evopolctl.serve.queries import RunsQuery, runs_page
-from evopolctl.store import RolloutScore, RolloutRecord, RolloutStatus, RolloutStore, RunScores
+from evopolctl.search import lookup, matches, parse, run_docs, search
+from evopolctl.serve.queries import ROW_SORTS, RunsQuery, runs_page
+from evopolctl.store import ListedRun, RolloutRecord, RolloutScore, RolloutStatus, RolloutStore, RunInfo, RunScores
 from tests.cli.conftest import RUNS, cli
 from tests.cli.test_everyday import EXAMPLES
 
@@ -62,7 +62,27 @@ def mixed_store(walking_store, tmp_path_factory) -> str:
     return db
 
 
-def one_by_one(store: RolloutStore) -> list[RunScores]:
+class Read:
+    """A ListedRun's decoder over runs read whole beforehand (its source: their RunScores)."""
+
+    @staticmethod
+    def config(source: RunScores) -> dict:
+        return source.run.config
+
+    @staticmethod
+    def run(listed: ListedRun, config: dict) -> RunInfo:
+        return listed.source.run
+
+    @staticmethod
+    def best(source: RunScores) -> RolloutScore | None:
+        return source.best
+
+    @staticmethod
+    def first(source: RunScores) -> RolloutScore | None:
+        return source.first
+
+
+def one_by_one(store: RolloutStore) -> list[ListedRun]:
     """Every run with its best and first rollouts read as before: each run's rollouts, one by one."""
     def score(run_id: int, index: int | None) -> RolloutScore | None:
         if index is None:
@@ -70,7 +90,9 @@ def one_by_one(store: RolloutStore) -> list[RunScores]:
         r = store.rollout(run_id, index)
         return RolloutScore(r.index, r.status, r.reward, r.energy, r.metrics, r.resolution)
 
-    return [RunScores(run, score(run.run_id, run.best_rollout), score(run.run_id, 0 if run.n_rollouts else None))
+    rows = {row.run_id: row for row in store.run_rows()}
+    return [ListedRun(rows[run.run_id], run.tags, RunScores(run, score(run.run_id, run.best_rollout),
+                                                            score(run.run_id, 0 if run.n_rollouts else None)), Read)
             for run in store.list_runs()]
 
 
@@ -126,3 +148,92 @@ def test_runs_list_and_the_runs_page_sort_and_filter_as_search_runs(mixed_store)
             assert total == len(expected) and [r["run_id"] for r in rows] == \
                 [d["run_id"] for d in expected[first:first + query.per_page]], query
             assert [r["headline_value"] for r in rows] == [d["headline_value"] for d in expected[first:first + query.per_page]]
+
+
+def whole_path(store: RolloutStore, where: str | None, sort: str | None) -> list[dict]:
+    """What the listing was before the runs page read only what decides (the full path): every
+    run's whole doc (config, both rollouts' scores, headline) and record built first, each run's
+    best rollout read on its own, then the filter and the order."""
+    runs = store.list_runs()
+    docs = run_docs(store, runs)
+    rows = []
+    for run, doc in zip(runs, docs):
+        best = {} if run.best_rollout is None else store.rollout(run.run_id, run.best_rollout).metrics
+        rows.append((run, doc, {"fields": {**doc, "headline": doc["headline_value"], "best": doc["headline_value"]},
+                                "metrics": best, "tags": dict(run.tags), "settings": run.config.get("experiment", {})}))
+    chosen = [row for row in rows if where is None or parse(where)(row[2])]
+    if sort is None:
+        return [doc for _, doc, _ in chosen]
+    key, *order = sort.split()
+    descending = order[0] == "desc" if order else bool(chosen) and not figure_of(chosen[0][0]).lower_is_better
+    keyed = [(lookup(rec, key), doc) for _, doc, rec in chosen]
+    present = sorted(((v, d) for v, d in keyed if v is not None),
+                     key=lambda vd: (0, vd[0]) if isinstance(vd[0], float) else (1, str(vd[0])), reverse=descending)
+    return [d for _, d in present] + [d for v, d in keyed if v is None]
+
+
+PAGE_SORTS = [("headline", True), ("headline", False), ("energy_per_cycle", False), ("sse", True), ("variant", False),
+              ("learner.n_iter", True), ("saving", True), ("id", True), ("rollouts", True), ("status", False)]
+
+
+@pytest.mark.slow
+def test_every_page_of_every_filter_and_sort_is_what_building_every_runs_whole_doc_first_gave(mixed_store):
+    with RolloutStore(mixed_store, create=False) as store:
+        assert {r.task for r in store.list_runs()} == {"walking", "function", "obstacles", "python"}
+        for where in WHERE:
+            for sort, descending in PAGE_SORTS:
+                if sort in ROW_SORTS:  # a column of the run's row: sorted after the filter, stably
+                    expected = whole_path(store, where, None)
+                    field = ROW_SORTS[sort]
+                    expected.sort(key=lambda d: (0, 0) if d[field] is None else (1, d[field]), reverse=descending)
+                else:
+                    expected = whole_path(store, where, f"{sort} {'desc' if descending else 'asc'}")
+                for page, per_page in ((1, 50), (1, 3), (2, 3), (3, 4)):
+                    query = RunsQuery(where=where, sort=sort, descending=descending, page=page, per_page=per_page)
+                    rows, total = runs_page(store, query)
+                    first = (page - 1) * per_page
+                    assert total == len(expected), query
+                    assert [{k: r[k] for k in d} for r, d in zip(rows, expected[first:first + per_page])] == \
+                        expected[first:first + per_page] and len(rows) == len(expected[first:first + per_page]), query
+        # and the listing's own orders: headline alone (best first), and no order (oldest first)
+        for where in WHERE:
+            for sort in (None, "headline"):
+                assert search(store, store.runs_with_scores(), where, sort) == whole_path(store, where, sort), (where, sort)
+
+
+@pytest.mark.slow
+def test_each_key_a_record_reads_is_what_the_runs_whole_doc_rollout_and_config_say(mixed_store):
+    with RolloutStore(mixed_store, create=False) as store:
+        runs = store.list_runs()
+        whole = {run.run_id: doc for run, doc in zip(runs, run_docs(store, runs))}
+        records = matches(store, store.runs_with_scores())
+        keys = [*whole[runs[0].run_id], "headline", "best", "sse", "energy_per_cycle", "distance", "metrics.sse",
+                "learner.n_iter", "params.learner.n_iter", "task.kind", "sim.spring_stiffness", "tags.lab", "nothing"]
+        for rec in records:
+            run = store.get_run(rec.listed.row.run_id)
+            doc = whole[run.run_id]
+            best = {} if run.best_rollout is None else store.rollout(run.run_id, run.best_rollout).metrics
+            expected = {"fields": {**doc, "headline": doc["headline_value"], "best": doc["headline_value"]},
+                        "metrics": best, "tags": dict(run.tags), "settings": run.config.get("experiment", {})}
+            for key in keys:
+                assert lookup(rec, key) == lookup(expected, key), (run.name, key)
+            assert rec.doc == doc and rec.listed.run == run
+
+
+@pytest.mark.slow
+def test_a_headline_sort_decodes_the_configs_of_python_tasks_alone_and_no_initial_rollout(mixed_store):
+    with RolloutStore(mixed_store, create=False) as store:
+        listed = store.runs_with_scores()
+        found = matches(store, listed, sort="headline desc")
+        # the first run's doc names the fields a key may be; beyond it, a python task's config
+        # holds its headline, and built-in kinds' figures need no config
+        first = listed[0].row.run_id
+        python = {r.row.run_id for r in listed if r.row.task == "python"}
+        assert python and {r.row.run_id for r in listed if "config" in vars(r)} == {first} | python
+        assert {r.row.run_id for r in listed if "first" in vars(r)} == {first}
+        assert not [m for m in found[1:] if "doc" in vars(m)]  # no doc is built until asked for
+        # a filter on a setting reads every config, and still no initial rollout
+        listed = store.runs_with_scores()
+        matches(store, listed, "learner.n_iter >= 3")
+        assert all("config" in vars(r) for r in listed)
+        assert {r.row.run_id for r in listed if "first" in vars(r)} == {first}
