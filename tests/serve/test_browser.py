@@ -116,3 +116,33 @@ def test_the_compare_and_study_pages_draw_their_plots(browser, tmp_path):
         assert len(browser.find_elements(By.CSS_SELECTOR, "#study tr")) == 1 + 4  # 2 points x evolving, fixed
         assert browser.execute_script("return document.getElementById('plot-savings').data.length") == 2
         assert console_errors(browser) == []
+
+
+def test_a_poll_waits_for_its_answer_and_longer_after_a_slow_one(browser, tmp_path):
+    from evopolctl.store import RolloutStore
+
+    db = str(tmp_path / "store.db")
+    RolloutStore(db).close()
+    with serving(db) as (url, _):
+        browser.get(url)  # loads the dashboard's script
+        # two pollers of the page's own: one whose answers take 300 ms, one whose take 10 ms
+        browser.execute_script("""
+            window.polls = {slow: [], fast: []};
+            for (const [name, ms] of [["slow", 300], ["fast", 10]]) {
+              every(100, async () => {
+                const poll = {start: performance.now()};
+                window.polls[name].push(poll);
+                await new Promise((done) => setTimeout(done, ms));
+                poll.end = performance.now();
+              });
+            }""")
+        time.sleep(5)
+        polls = browser.execute_script("return window.polls")
+    for name, least in (("slow", 4 * 300), ("fast", 100)):
+        done = [p for p in polls[name] if "end" in p]
+        assert len(done) >= 3, polls
+        for before, after in zip(done, polls[name][1:]):
+            # never two at once, and the next only after the wait: 4x a slow answer, else 100 ms
+            assert after["start"] - before["end"] >= max(100, 4 * (before["end"] - before["start"])) - 5, polls
+            assert after["start"] - before["end"] >= least - 5, polls
+    assert len(polls["fast"]) > 3 * len(polls["slow"]), polls

@@ -14,12 +14,19 @@ async function getJson(url) {
   return res.json();
 }
 
-// Polls now, then again `ms` after each answer (never two requests at once).
+// After a slow answer, a poll waits this many times as long as the answer took: a page the
+// server takes long to make (a sort of 10 000 runs) costs it a fifth of its time at most.
+const SLOW_ANSWER_WAIT = 4;
+
+// Polls now, then again after each answer (never two requests at once: a poll in flight is
+// waited for, never joined by another), `ms` after it or SLOW_ANSWER_WAIT times as long as it
+// took, whichever is longer.
 function every(ms, step) {
   const tick = async () => {
+    const began = performance.now();
     let wait = ms;
     try { wait = (await step()) || ms; } catch (e) { console.warn(e.message); }
-    setTimeout(tick, wait);
+    setTimeout(tick, Math.max(wait, SLOW_ANSWER_WAIT * (performance.now() - began)));
   };
   tick();
 }
