@@ -42,7 +42,7 @@ def segments_hit(points: np.ndarray, rects: np.ndarray) -> np.ndarray:
     """
     start, step = points[:-1, None, :], np.diff(points, axis=0)[:, None, :]  # (n-1, 1, 2)
     lo, hi = rects[None, :, :2], rects[None, :, 2:]  # (1, m, 2)
-    with np.errstate(divide="ignore", invalid="ignore"):
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):  # a tiny step's infinities are the limits
         a, b = (lo - start) / step, (hi - start) / step
     parallel = step == 0.0
     # an axis the segment does not move along admits all of it, or none of it
