@@ -221,8 +221,8 @@ class Record:
     def figure(self) -> Figure:
         return task_figure(self.listed.row.task, lambda: self.listed.config)
 
-    @cached_property
-    def fields(self) -> _Fields:
+    @property
+    def fields(self) -> _Fields:  # made at each use: a cached one would point back here, a cycle
         return _Fields(self, self._names)
 
     @cached_property
@@ -301,7 +301,7 @@ def search(store: RolloutStore, runs: Sequence[ListedRun], where: str | None = N
     """The :func:`run_doc` of each of ``runs`` that ``where`` admits, in ``sort``'s order
     (:func:`matches`' docs)."""
     with paused_gc():  # thousands of docs, no cycles among them
-        return listed_docs(store, [match.listed for match in matches(store, runs, where, sort)])
+        return [match.doc for match in matches(store, runs, where, sort)]  # a doc a key needed is built once
 
 
 def matches(store: RolloutStore, runs: Sequence[ListedRun], where: str | None = None,
@@ -337,7 +337,7 @@ def matches(store: RolloutStore, runs: Sequence[ListedRun], where: str | None = 
         if predicate is None and key is None:
             return records
         for option, wanted in (("--where", keys_of(where) if where else []), ("--sort", [key] if key else [])):
-            unknown = next((n for n in wanted if all(lookup(rec, n) is None for rec in records)), None)
+            unknown = next((n for n in wanted if records and all(lookup(rec, n) is None for rec in records)), None)
             if unknown is not None:
                 raise BadInput(f"{option} {unknown!r}: no listed run has it (a run's field, a metric of its best rollout, "
                                "tags.KEY, or a setting such as learner.n_iter, sim.spring_stiffness)")

@@ -401,7 +401,7 @@ class _Native:
 @functools.cache
 def _native() -> _Native | None:
     """The compiled closed loop, or None where the extension was not built: the Python twin runs then."""
-    lib = native.extension("evopolctl.sim._closed_loop")
+    lib = native.extension("evopolctl.sim._closed_loop", "closed_loop_set", "closed_loop_control")
     return None if lib is None else _Native(lib)
 
 

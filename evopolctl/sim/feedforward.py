@@ -77,7 +77,7 @@ class _Data(ctypes.Structure):
 @functools.cache
 def _native() -> ctypes.CDLL | None:
     """The compiled loops, or None where the extension was not built: the Python loops run then."""
-    lib = native.extension("evopolctl.sim._feedforward")
+    lib = native.extension("evopolctl.sim._feedforward", "inverse_rows", "site_positions")
     if lib is not None:
         lib.inverse_rows.argtypes = [ctypes.c_void_p, ctypes.c_long, *[ctypes.c_void_p] * 6, ctypes.c_int,
                                      ctypes.c_int, *[ctypes.c_void_p] * 3]
@@ -152,6 +152,8 @@ class LoadShares:
     def __init__(self, cm: ComanModel, qpos: np.ndarray, contact: np.ndarray, zmp: np.ndarray):
         m = cm.model
         self._m, self._d, self._qpos, self._zmp = m, mujoco.MjData(m), qpos, zmp
+        self._native = _native()
+        self._c = None if self._native is None else _data(m, self._d)
         self._sites = [mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_SITE, mjcf.sole_site(s)) for s in (Side.LEFT, Side.RIGHT)]
         n = qpos.shape[0]
         self.share = contact[:, 0].astype(float)  # single support: 1 on the left foot, 0 on the right
@@ -168,9 +170,8 @@ class LoadShares:
     def _sole_points(self, rows: np.ndarray | slice) -> np.ndarray:
         m, d, qpos = self._m, self._d, np.ascontiguousarray(self._qpos[rows])
         site_xpos = np.empty((qpos.shape[0], m.nsite, 3))
-        compiled = _native()
-        if compiled is not None:
-            compiled.site_positions(ctypes.byref(_data(m, d)), qpos.shape[0], _pointer(qpos), _pointer(site_xpos))
+        if self._native is not None:
+            self._native.site_positions(ctypes.byref(self._c), qpos.shape[0], _pointer(qpos), _pointer(site_xpos))
         else:
             d_qpos, d_xpos = d.qpos, d.site_xpos  # views into d, taken once: each attribute read makes a new one
             for i in range(qpos.shape[0]):
@@ -186,8 +187,8 @@ class LoadShares:
                 / np.maximum(np.einsum("ij,ij->i", seg, seg), 1e-12))
 
     def locate(self, stop: int) -> None:
-        """Make rows up to ``stop`` final."""
-        lo, hi = self.located, stop
+        """Make rows up to ``stop`` (at most the motion's end) final."""
+        lo, hi = self.located, min(stop, self.share.shape[0])
         if hi <= lo:
             return
         self.soles[lo:hi] = soles = self._sole_points(slice(lo, hi))
@@ -240,8 +241,9 @@ def inverse_dynamics(
 class InverseDynamics:
     """:func:`inverse_dynamics` of a planned motion, computed a range of samples at a time.
 
-    The load shares and the planned derivatives are computed for the whole motion at once;
-    the inverse dynamics of a sample only when a range that needs it is asked for, so an
+    The planned derivatives are computed for the whole motion at once; the load shares
+    (:class:`LoadShares`) and the inverse dynamics of a sample only when a range that needs
+    it is asked for, so an
     executor can simulate one chunk while it computes the next, and a rollout that ends in a
     fall never pays for the rest. Any ranges give the same numbers, to the bit, as one range
     over the whole motion. Parameters as :func:`inverse_dynamics`.

@@ -30,12 +30,15 @@ def mujoco_function(name: str) -> int:
     return ctypes.cast(getattr(_mujoco(), name), ctypes.c_void_p).value
 
 
-def extension(module: str) -> ctypes.CDLL | None:
+def extension(module: str, *functions: str) -> ctypes.CDLL | None:
     """The compiled extension ``module`` (``"evopolctl.sim._feedforward"``) as a library, or None
-    where it was not built (a machine without a C compiler when evopolctl was installed) or
+    where it was not built (a machine without a C compiler when evopolctl was installed), does
+    not export ``functions`` (a stale build; a platform that exports only the module's init), or
     MuJoCo's library is not found: the Python twin of its loop runs then."""
     try:
         lib = ctypes.CDLL(importlib.import_module(module).__file__)
+        for name in functions:
+            getattr(lib, name)
         _mujoco()
         return lib
     except (ImportError, OSError, AttributeError):

@@ -178,8 +178,9 @@ class RolloutScore:
 @dataclass(frozen=True)
 class RunScores:
     """A run with the scores of its best rollout (at ``run.best_rollout``) and of its first
-    (index 0), read in one statement
-    (:meth:`~evopolctl.store.store.RolloutStore.runs_with_scores`); None where it has none."""
+    (index 0); None where it has none. :func:`evopolctl.headline.headlines` builds these from
+    :meth:`~evopolctl.store.store.RolloutStore.scores_at`; a listing reads the same as
+    :class:`ListedRun` (:meth:`~evopolctl.store.store.RolloutStore.runs_with_scores`)."""
 
     run: RunInfo
     best: RolloutScore | None

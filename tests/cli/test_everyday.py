@@ -325,6 +325,20 @@ def test_a_bad_sort_is_exit_2_naming_it(run_cli, study_store):
         assert code == 2 and says in err and "--sort" in err, err
 
 
+def test_a_filter_and_a_sort_of_no_runs_list_nothing_on_the_cli_and_the_runs_page(run_cli, db):
+    from evopolctl.serve.queries import RunsQuery, runs_page
+
+    RolloutStore(db).close()
+    code, out, err = run_cli("runs", "list", "--db", db, "--where", "energy_per_cycle < 19", "--sort", "headline",
+                             "--json")
+    assert code == 0 and json.loads(out) == [], err
+    with RolloutStore(db) as store:  # the dashboard's runs page with no running run
+        assert runs_page(store, RunsQuery(status=("running",), sort="headline")) == ([], 0)
+        assert runs_page(store, RunsQuery(where="sim.spring_stiffness > 1")) == ([], 0)
+    code, _, err = run_cli("runs", "list", "--db", db, "--where", "energy <")
+    assert code == 2 and "--where" in err, err  # a filter that does not parse is refused all the same
+
+
 def test_search_runs_in_python_gives_the_cli_listing_as_dicts_or_a_dataframe(run_cli, study_store):
     import evopolctl
 

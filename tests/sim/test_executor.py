@@ -168,10 +168,18 @@ def test_the_compiled_feedforward_gives_the_python_loops_numbers_to_the_bit(coma
     with mock.patch.object(feedforward, "_native", lambda: None):
         python = feedforward.inverse_dynamics(*args)
         shares, soles = feedforward.load_shares(coman, python.qpos, p.contact, p.zmp_ref)
-    assert compiled.shares[:, 0].tobytes() != np.zeros(p.n).tobytes()  # both feet carry load somewhere
+    assert ((compiled.shares[:, 0] > 0) & (compiled.shares[:, 0] < 1)).any()  # both feet carry load somewhere
     compiled_shares, compiled_soles = feedforward.load_shares(coman, python.qpos, p.contact, p.zmp_ref)
     assert compiled_shares.tobytes() == shares.tobytes() and compiled_soles.tobytes() == soles.tobytes()
     for name in python.__dataclass_fields__:
         joined = np.concatenate([getattr(r, name) for r in parts])
         assert joined.tobytes() == getattr(python, name).tobytes(), name
     assert np.abs(python.motor_torque).max() > 1.0  # a motion with load: the comparison is not of zeros
+
+
+def test_a_compiled_library_without_the_loops_functions_leaves_the_python_loops_to_run():
+    """A stale build, or a platform that exports only a module's init, is no library to call."""
+    from evopolctl.sim import native
+
+    assert native.extension("evopolctl.gait._leg_com", "closed_loop_set") is None
+    assert native.extension("evopolctl.sim._closed_loop", "closed_loop_set", "closed_loop_control") is not None
