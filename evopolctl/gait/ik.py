@@ -142,7 +142,7 @@ def sole_point(
     v[:, 2] = -geometry.ankle_to_sole
     for i, (offset, axis) in reversed(list(enumerate(leg_chain(side, geometry)))):
         a, b = [(1, 2), (2, 0), (0, 1)][axis]
-        va, vb = v[:, a].copy(), v[:, b].copy()
+        va, vb = v[:, a].copy(), v[:, b]  # column b is read whole before it is written
         v[:, a] = cos[:, i] * va - sin[:, i] * vb  # the joint's rotation, then its offset in the parent link
         v[:, b] = sin[:, i] * va + cos[:, i] * vb
         v += offset

@@ -6,10 +6,12 @@
  * bit; tests/sim/test_executor.py holds the two to each other. One difference: a MuJoCo error
  * (mju_error) inside these loops ends the process, as it would in any C program, where the
  * bindings' calls raise it as a Python exception; the inputs are the planned motion of a
- * model that MuJoCo loaded, on which mj_inverse and mj_kinematics raise none. As in _closed_loop.c, nothing
- * here includes MuJoCo's headers: MuJoCo's functions come as pointers and every array (views
- * into the data included) as a pointer handed over from Python, so the library does not depend
- * on the layout of mjModel / mjData of any MuJoCo version.
+ * model that MuJoCo loaded, on which mj_inverse and mj_kinematics raise none.
+ *
+ * As in _closed_loop.c, nothing here includes MuJoCo's headers: MuJoCo's functions come as
+ * pointers and every array (views into the data included) as a pointer handed over from
+ * Python, so the library does not depend on the layout of mjModel / mjData of any MuJoCo
+ * version.
  *
  * Built as a Python extension module (setup.py) only so that pip compiles it; Python reaches the
  * functions through ctypes, which lets go of the GIL while they run.
